@@ -1,0 +1,57 @@
+"""Names of the DexTac observation and action features: the one contract shared by the simulated
+and real robot, the teleoperator, the recorded datasets, the policy and the eval env.
+
+Frames and units:
+- joint positions in radians, GX11 joint order (thumb joint1-3, index joint4-7, middle joint8-11);
+- ``<finger>.force_n``: fingertip normal force f_z in newtons (eq. 3 of the DexTac paper, scaled by
+  the sensor's force gain, see :mod:`lerobot_dextac.tactile.biotip`);
+- ``<finger>.cop_x_mm`` / ``cop_y_mm``: centre of pressure (eq. 4, xy only) in millimetres in the
+  fingertip sensor frame (origin at the dome centre, +z the outward normal through the apex).
+"""
+
+from __future__ import annotations
+
+JOINT_NAMES: tuple[str, ...] = tuple(f"joint{i}" for i in range(1, 12))
+FINGERS: tuple[str, ...] = ("thumb", "index", "middle")
+FINGER_JOINTS: dict[str, tuple[str, ...]] = {
+    "thumb": JOINT_NAMES[0:3],
+    "index": JOINT_NAMES[3:7],
+    "middle": JOINT_NAMES[7:11],
+}
+STEREO_SIDES: tuple[str, ...] = ("left", "right")
+
+FIXED_CAMERA = "fixed_rgb"
+
+JOINT_KEYS: tuple[str, ...] = tuple(f"{j}.pos" for j in JOINT_NAMES)
+FORCE_KEYS: tuple[str, ...] = tuple(f"{f}.force_n" for f in FINGERS)
+COP_KEYS: tuple[str, ...] = tuple(f"{f}.{axis}" for f in FINGERS for axis in ("cop_x_mm", "cop_y_mm"))
+# Order of the 20-vector used for observation.state and for action.
+STATE_KEYS: tuple[str, ...] = JOINT_KEYS + FORCE_KEYS + COP_KEYS
+ACTION_KEYS: tuple[str, ...] = STATE_KEYS
+
+N_JOINTS = len(JOINT_KEYS)
+N_FORCES = len(FORCE_KEYS)
+N_COPS = len(COP_KEYS)
+# Slices of the 20-vector: joint part, force part (F_d), CoP part (C_d).
+JOINT_SLICE = slice(0, N_JOINTS)
+FORCE_SLICE = slice(N_JOINTS, N_JOINTS + N_FORCES)
+COP_SLICE = slice(N_JOINTS + N_FORCES, N_JOINTS + N_FORCES + N_COPS)
+
+
+def tactile_camera(finger: str, side: str) -> str:
+    """Name of one tactile image, e.g. ``thumb_tactile_left``."""
+    return f"{finger}_tactile_{side}"
+
+
+TACTILE_CAMERAS: tuple[str, ...] = tuple(tactile_camera(f, s) for f in FINGERS for s in STEREO_SIDES)
+CAMERAS: tuple[str, ...] = (FIXED_CAMERA,) + TACTILE_CAMERAS
+
+
+def marker_cloud_key(finger: str) -> str:
+    """Dataset key of a fingertip's (415, 3) marker cloud, mm, sensor frame."""
+    return f"observation.tactile.{finger}_markers_mm"
+
+
+DEFAULT_IMAGE_HW: tuple[int, int] = (96, 128)  # default (height, width) of every camera; paper: 480x640
+PAPER_IMAGE_HW: tuple[int, int] = (480, 640)
+FPS = 30

@@ -1,0 +1,82 @@
+"""Builds the MuJoCo model of one episode: hand + scene from the MJCF assets, the syringe from its
+:class:`~lerobot_dextac.sim.syringe.SyringeSpec` and pose, added through ``mujoco.MjSpec``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from lerobot_dextac.sim.syringe import SyringePose, SyringeSpec
+
+ASSETS_DIR = Path(__file__).resolve().parent / "assets"
+HAND_XML = ASSETS_DIR / "gx11_hand.xml"
+SCENE_XML = ASSETS_DIR / "scene_syringe.xml"
+
+# The syringe sits in a holder that lets it slide along its axis only (a clip on a rail): slipping
+# from the grasp shows as the barrel sliding away from the fingers. The clip's friction holds an
+# ungrasped syringe against gravity but not against a thumb push.
+RAIL_FRICTION_N = 0.35
+RAIL_DAMPING_NS_PER_M = 2.0
+RAIL_RANGE_M = 0.04
+SYRINGE_FRICTION = 0.5  # polypropylene against the gel pad's silicone sheath (pad friction wins, see MJCF)
+# The thumb rest is a smooth moulded disc: against the sheath it is slippery, and its friction wins over
+# the pad's (higher geom priority). A push that leans more than atan(0.3) = 17 degrees off the disc's
+# normal slides the thumb across the disc towards its rim.
+THUMB_REST_FRICTION = 0.3
+SYRINGE_RGBA = (0.92, 0.94, 0.97, 0.55)
+PLUNGER_RGBA = (0.55, 0.75, 0.95, 1.0)
+
+
+def _quat(rotation: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rotation, dtype=np.float64).reshape(9))
+    return q
+
+
+def build_model(spec: SyringeSpec, pose: SyringePose, scene_xml: Path | str = SCENE_XML) -> mujoco.MjModel:
+    scene_xml = Path(scene_xml)
+    if not scene_xml.is_file():
+        raise FileNotFoundError(f"scene MJCF not found: {scene_xml} (expected an .xml file such as {SCENE_XML})")
+    mj = mujoco.MjSpec.from_file(str(scene_xml))
+    body = mj.worldbody.add_body(name="syringe", pos=pose.origin_m, quat=_quat(pose.rotation))
+    body.add_joint(
+        name="syringe_rail", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
+        range=[-RAIL_RANGE_M, RAIL_RANGE_M], frictionloss=RAIL_FRICTION_N, damping=RAIL_DAMPING_NS_PER_M,
+    )
+    common = dict(friction=[SYRINGE_FRICTION, 0.005, 0.0001], rgba=SYRINGE_RGBA, condim=4)
+    body.add_geom(
+        name="flange", type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[spec.flange_half_width_m, spec.flange_half_depth_m, spec.flange_thickness_m / 2],
+        pos=[0, 0, -spec.flange_thickness_m / 2], mass=spec.barrel_mass_kg * 0.2, **common,
+    )
+    body.add_geom(
+        name="barrel", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[spec.barrel_outer_radius_m, spec.barrel_length_m / 2, 0],
+        pos=[0, 0, spec.barrel_length_m / 2], mass=spec.barrel_mass_kg * 0.8, **common,
+    )
+    plunger = body.add_body(name="plunger", pos=[0, 0, 0])
+    plunger.add_joint(
+        name="plunger_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], range=[0, spec.stroke_m],
+        frictionloss=spec.breakaway_n, damping=spec.flow_damping_ns_per_m,
+    )
+    rest_z = -spec.rest_gap_m - spec.rest_thickness_m / 2
+    plunger.add_geom(
+        name="thumb_rest", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[spec.rest_radius_m, spec.rest_thickness_m / 2, 0], pos=[0, 0, rest_z],
+        mass=spec.plunger_mass_kg * 0.3, priority=2,
+        **{**common, "rgba": PLUNGER_RGBA, "friction": [THUMB_REST_FRICTION, 0.005, 0.0001]},
+    )
+    rod_len = spec.rest_gap_m + 0.01 - 0.001  # starts 1 mm behind the rest face, inside the disc
+    plunger.add_geom(
+        name="rod", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[spec.rod_radius_m, rod_len / 2, 0],
+        pos=[0, 0, -spec.rest_gap_m + 0.001 + rod_len / 2], mass=spec.plunger_mass_kg * 0.7,
+        **{**common, "rgba": PLUNGER_RGBA},
+    )
+    # The rod runs through the flange and barrel: no contact between the two syringe bodies, and
+    # none between the syringe and the (static) hand base.
+    mj.add_exclude(bodyname1="syringe", bodyname2="plunger")
+    mj.add_exclude(bodyname1="base", bodyname2="syringe")
+    mj.add_exclude(bodyname1="base", bodyname2="plunger")
+    return mj.compile()

@@ -1,0 +1,133 @@
+"""Parameterized syringes of the DexTac task (20, 30, 50, 60 mL) and the randomization of their pose.
+
+Syringe frame S (metres): origin at the centre of the finger flange's distal face (the face the index
+and middle fingers press on, needle side), +z along the barrel axis towards the needle. The plunger's
+thumb rest face starts at z = -rest_gap_m and travels +z by ``stroke_m`` to its stop.
+
+Figures chosen and why:
+- barrel radii follow common 20/30/60 mL syringes (inner diameter 19.1, 21.7, 26.7, 29.0 mm for
+  20/30/50/60 mL) with a 1.4 mm wall;
+- thumb rest radii grow with size (6 to 9 mm, small press discs); the smaller rest is what makes small syringes harder
+  (the paper's 30 mL column), because an off-centre thumb reaches the rim sooner;
+- the plunger stroke is a part fill (26-32 mm): the GX11's thumb can travel about 35 mm along the
+  barrel axis while it opposes the index and middle fingers, so a full 30 mL stroke (81 mm) is out of
+  its reach, as it is for the real hand;
+- breakaway (Coulomb) friction 1.6-2.2 N and flow damping 20-35 N·s/m are scaled to what the weak
+  XL330 fingers can push (0.52 N·m stall torque) while staying well above what a position servo at the
+  taught angles produces (see sim-notes: too little force on plain replay). Bigger stoppers rub more.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SyringeSpec:
+    size_ml: int
+    barrel_inner_radius_m: float
+    barrel_wall_m: float
+    barrel_length_m: float
+    flange_half_width_m: float  # across the finger grip (the hand's x axis)
+    flange_half_depth_m: float
+    flange_thickness_m: float
+    rest_radius_m: float  # thumb rest disc
+    rest_thickness_m: float
+    rod_radius_m: float
+    rest_gap_m: float  # thumb rest face to flange distal face at the start (plunger drawn back)
+    stroke_m: float  # plunger travel to its stop
+    breakaway_n: float  # plunger Coulomb friction (frictionloss of the plunger slide)
+    flow_damping_ns_per_m: float  # viscous resistance of the fluid through the needle
+    barrel_mass_kg: float
+    plunger_mass_kg: float
+
+    @property
+    def barrel_outer_radius_m(self) -> float:
+        return self.barrel_inner_radius_m + self.barrel_wall_m
+
+    @property
+    def finger_offset_m(self) -> float:
+        """Lateral distance of the index/middle contact points from the axis: beside the barrel."""
+        return self.barrel_outer_radius_m + 0.0115
+
+
+SYRINGES: dict[int, SyringeSpec] = {
+    20: SyringeSpec(20, 0.00955, 0.0014, 0.042, 0.031, 0.013, 0.002, 0.0060, 0.003, 0.0035, 0.046, 0.026, 1.6, 20.0, 0.012, 0.006),
+    30: SyringeSpec(30, 0.01085, 0.0014, 0.044, 0.033, 0.014, 0.002, 0.0065, 0.003, 0.0035, 0.047, 0.028, 1.8, 25.0, 0.015, 0.007),
+    50: SyringeSpec(50, 0.01335, 0.0014, 0.046, 0.036, 0.016, 0.002, 0.0080, 0.003, 0.0040, 0.048, 0.030, 2.0, 30.0, 0.022, 0.009),
+    60: SyringeSpec(60, 0.01450, 0.0014, 0.048, 0.038, 0.017, 0.002, 0.0090, 0.003, 0.0040, 0.049, 0.032, 2.2, 35.0, 0.026, 0.010),
+}
+SIZES_ML: tuple[int, ...] = tuple(SYRINGES)
+
+
+def syringe_spec(size_ml: int) -> SyringeSpec:
+    try:
+        return SYRINGES[int(size_ml)]
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"unknown syringe size {size_ml!r} mL; allowed sizes: {list(SIZES_ML)}") from None
+
+
+# Nominal pose of the syringe frame in the hand base frame: the axis tilts 30 degrees down from the
+# fingers' direction (+y) so that the thumb and the flexed index/middle fingers face each other along it.
+AXIS_TILT_RAD = np.radians(30.0)
+NOMINAL_AXIS = np.array([0.0, np.cos(AXIS_TILT_RAD), -np.sin(AXIS_TILT_RAD)])
+NOMINAL_REST_FACE = np.array([0.0, 0.080, 0.080])  # thumb rest face centre at the start, m
+
+# Per-seed randomization (uniform): translation of the syringe frame in metres along the hand's x,
+# along the barrel axis, and along the third axis; roll of the flange about the barrel axis.
+POSE_RANGE_M = {"lateral": 0.004, "axial": 0.003, "normal": 0.003}
+ROLL_RANGE_RAD = np.radians(8.0)
+MAX_EXTRA_OFFSET_M = 0.012  # largest extra offset a caller may add (keeps the syringe reachable)
+
+
+@dataclass(frozen=True)
+class SyringePose:
+    """Placement of the syringe frame S in the hand base frame."""
+
+    origin_m: np.ndarray  # (3,)
+    rotation: np.ndarray  # (3, 3), columns = S axes in the base frame
+
+    @property
+    def axis(self) -> np.ndarray:
+        return self.rotation[:, 2]
+
+
+def _frame_from_axis(axis: np.ndarray, roll_rad: float) -> np.ndarray:
+    z = axis / np.linalg.norm(axis)
+    x0 = np.array([1.0, 0.0, 0.0])
+    x0 = x0 - z * (x0 @ z)
+    x0 /= np.linalg.norm(x0)
+    y0 = np.cross(z, x0)
+    x = np.cos(roll_rad) * x0 + np.sin(roll_rad) * y0
+    y = np.cross(z, x)
+    return np.stack([x, y, z], axis=1)
+
+
+def sample_pose(spec: SyringeSpec, seed: int, extra_offset_m: np.ndarray | None = None) -> SyringePose:
+    """The syringe pose of episode ``seed``: nominal pose plus a seeded uniform perturbation.
+
+    ``extra_offset_m`` (3,) adds a fixed offset in the base frame on top (the physics check uses it to
+    move the syringe a few millimetres away from where a demonstration had it).
+    """
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= int(seed) < 2**31:
+        raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
+    rng = np.random.default_rng(int(seed))
+    rotation0 = _frame_from_axis(NOMINAL_AXIS, 0.0)
+    lateral, normal, axial = rotation0[:, 0], rotation0[:, 1], rotation0[:, 2]
+    offset = (
+        rng.uniform(-1, 1) * POSE_RANGE_M["lateral"] * lateral
+        + rng.uniform(-1, 1) * POSE_RANGE_M["normal"] * normal
+        + rng.uniform(-1, 1) * POSE_RANGE_M["axial"] * axial
+    )
+    roll = rng.uniform(-1, 1) * ROLL_RANGE_RAD
+    if extra_offset_m is not None:
+        extra = np.asarray(extra_offset_m, dtype=np.float64)
+        if extra.shape != (3,) or not np.all(np.isfinite(extra)) or np.linalg.norm(extra) > MAX_EXTRA_OFFSET_M:
+            raise ValueError(
+                f"extra syringe offset {extra_offset_m!r} must be a finite 3-vector of norm <= {MAX_EXTRA_OFFSET_M} m"
+            )
+        offset = offset + extra
+    origin = NOMINAL_REST_FACE + spec.rest_gap_m * NOMINAL_AXIS + offset
+    return SyringePose(origin_m=origin, rotation=_frame_from_axis(NOMINAL_AXIS, roll))

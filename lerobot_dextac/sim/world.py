@@ -1,0 +1,299 @@
+"""The simulated DexTac world: GX11 hand, three BioTip gels, the syringe, the fixed camera.
+
+One :meth:`DextacSim.step` is one 30 Hz control step (16 physics substeps of 1/480 s). In teaching mode
+the position servos are off (torque off: zero gain, the joints keep only their gear friction and
+damping) and the fingers move only under applied forces, as the real GX11 does when a person guides
+it; in deployment mode the servos track joint targets with XL330-like gains and torque limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from lerobot_dextac.features import FINGERS, JOINT_NAMES
+from lerobot_dextac.robots.gex_dextac.backend import FingertipFrame, HandState
+from lerobot_dextac.sim.outcome import OutcomeMonitor
+from lerobot_dextac.sim.scene import build_model
+from lerobot_dextac.sim.syringe import SyringePose, sample_pose, syringe_spec
+from lerobot_dextac.tactile.biotip import DOME_RADIUS_MM, read_markers
+from lerobot_dextac.tactile.gel_model import GelModel, PadContact
+
+CONTROL_HZ = 30
+SUBSTEPS = 16
+START_MODES = ("open", "grasped")
+_BAD_STATE_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+MODES = ("teaching", "deployment")
+# Joint angles of the open hand at the start of Experiment A (fingers extended away from the syringe).
+OPEN_HAND_Q = np.array([1.2, -0.1, 0.2, -0.2, 0.0, 0.3, 0.5, -0.2, 0.0, 0.3, 0.5])
+
+
+@dataclass
+class SimConfig:
+    syringe_ml: int = 30
+    seed: int = 0
+    start: str = "open"  # "open" (Experiment A) or "grasped" (Experiment B)
+    mode: str = "deployment"  # "teaching" or "deployment"
+    fixed_camera_hw: tuple[int, int] = (96, 128)
+    tactile_hw: tuple[int, int] = (96, 128)
+    render_images: bool = True
+    extra_syringe_offset_m: tuple[float, float, float] | None = None
+    max_episode_s: float = 15.0
+
+    def validate(self) -> None:
+        syringe_spec(self.syringe_ml)
+        if self.start not in START_MODES:
+            raise ValueError(f"unknown start {self.start!r}; allowed: {list(START_MODES)}")
+        if self.mode not in MODES:
+            raise ValueError(f"unknown mode {self.mode!r}; allowed: {list(MODES)}")
+        for name in ("fixed_camera_hw", "tactile_hw"):
+            hw = tuple(getattr(self, name))
+            if len(hw) != 2 or not all(isinstance(v, (int, np.integer)) and 8 <= v <= 2048 for v in hw):
+                raise ValueError(f"{name} must be (height, width) with integers in [8, 2048], got {hw!r}")
+
+
+@dataclass
+class StepInfo:
+    t_s: float
+    unstable: bool = False
+    reason: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+class DextacSim:
+    """MuJoCo world of one episode. ``reset(seed)`` rebuilds the syringe at the seed's pose."""
+
+    def __init__(self, config: SimConfig | None = None):
+        self.config = config or SimConfig()
+        self.config.validate()
+        self.spec = syringe_spec(self.config.syringe_ml)
+        self._renderer = None  # created on first render (headless EGL contexts are not fork-safe)
+        self._tactile_rig = None
+        self.gels = {f: GelModel() for f in FINGERS}
+        self.model: mujoco.MjModel | None = None
+        self.reset(self.config.seed)
+
+    # ----------------------------------------------------------------- set-up
+    def reset(self, seed: int | None = None, start: str | None = None) -> None:
+        if seed is not None:
+            self.config.seed = seed
+        if start is not None:
+            if start not in START_MODES:
+                raise ValueError(f"unknown start {start!r}; allowed: {list(START_MODES)}")
+            self.config.start = start
+        extra = self.config.extra_syringe_offset_m
+        self.pose: SyringePose = sample_pose(self.spec, self.config.seed, None if extra is None else np.asarray(extra))
+        model = build_model(self.spec, self.pose)
+        if self._renderer is not None and self.model is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.model = model
+        self.data = mujoco.MjData(model)
+        m = model
+        self._joint_qpos = np.array([m.jnt_qposadr[m.joint(j).id] for j in JOINT_NAMES])
+        self._joint_dof = np.array([m.jnt_dofadr[m.joint(j).id] for j in JOINT_NAMES])
+        self._act = np.array([m.actuator(j).id for j in JOINT_NAMES])
+        self.kp = m.actuator_gainprm[self._act, 0].copy()
+        self.lower = m.jnt_range[[m.joint(j).id for j in JOINT_NAMES], 0].copy()
+        self.upper = m.jnt_range[[m.joint(j).id for j in JOINT_NAMES], 1].copy()
+        self.pad_geom = {f: m.geom(f"{f}_pad").id for f in FINGERS}
+        self.sensor_site = {f: m.site(f"{f}_sensor").id for f in FINGERS}
+        self.tip_body = {f: m.body(f"{f}_tip").id for f in FINGERS}
+        self.syringe_geoms = {m.geom(n).id for n in ("flange", "barrel", "thumb_rest", "rod")}
+        self.plunger_geoms = {m.geom(n).id for n in ("thumb_rest", "rod")}
+        # Every geom of each finger's chain (links and pad): "a finger in contact" means any part of it.
+        finger_root = {"thumb": "L1", "index": "L4", "middle": "L8"}
+        self.finger_geoms = {}
+        for f, root in finger_root.items():
+            root_id = m.body(root).id
+            bodies = {b for b in range(m.nbody) if self._descends(b, root_id)}
+            self.finger_geoms[f] = {g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies}
+        self.plunger_qpos = m.jnt_qposadr[m.joint("plunger_slide").id]
+        self.rail_qpos = m.jnt_qposadr[m.joint("syringe_rail").id]
+        self.set_teaching(self.config.mode == "teaching")
+        q0 = OPEN_HAND_Q.copy()
+        self.data.qpos[self._joint_qpos] = q0
+        self.data.ctrl[self._act] = q0
+        mujoco.mj_forward(m, self.data)
+        self.monitor = OutcomeMonitor(self)
+        self.t_s = 0.0
+        self.n_steps = 0
+        self.unstable_reason = ""
+        self._last_contacts = self._pad_contacts()
+        self._markers_cache = None
+        if self.config.start == "grasped":
+            from lerobot_dextac.sim.teacher import ScriptedTeacher
+
+            ScriptedTeacher(self).settle_grasp()
+
+    def _descends(self, body: int, root: int) -> bool:
+        while body > 0:
+            if body == root:
+                return True
+            body = int(self.model.body_parentid[body])
+        return False
+
+    def finger_touches(self) -> dict[str, set[int]]:
+        """finger -> ids of the syringe geoms any part of the finger touches now."""
+        d = self.data
+        out = {f: set() for f in FINGERS}
+        for i in range(d.ncon):
+            g1, g2 = int(d.contact[i].geom1), int(d.contact[i].geom2)
+            for f, geoms in self.finger_geoms.items():
+                if g1 in geoms and g2 in self.syringe_geoms:
+                    out[f].add(g2)
+                elif g2 in geoms and g1 in self.syringe_geoms:
+                    out[f].add(g1)
+        return out
+
+    def set_teaching(self, teaching: bool) -> None:
+        """Teaching: servos off (zero gain). Deployment: XL330-like position servos on."""
+        m = self.model
+        gain = 0.0 if teaching else 1.0
+        m.actuator_gainprm[self._act, 0] = self.kp * gain
+        m.actuator_biasprm[self._act, 1] = -self.kp * gain
+        self.teaching = teaching
+
+    # ---------------------------------------------------------------- stepping
+    def step(self, q_target: np.ndarray | None = None, applied=None) -> StepInfo:
+        """Advance one control step. ``q_target`` (11,) rad for the servos (clipped to the joint
+        limits; ignored in teaching mode); ``applied(sim)`` is called before every substep to set
+        external forces (the teacher's hands)."""
+        d = self.data
+        if q_target is not None and not self.teaching:
+            q = np.asarray(q_target, dtype=np.float64)
+            if q.shape != (11,) or not np.all(np.isfinite(q)):
+                raise ValueError(f"q_target must be 11 finite joint angles (rad), got {q_target!r}")
+            d.ctrl[self._act] = np.clip(q, self.lower, self.upper)
+        for _ in range(SUBSTEPS):
+            d.qfrc_applied[:] = 0.0
+            if applied is not None:
+                applied(self)
+            mujoco.mj_step(self.model, d)
+            # MuJoCo resets the state itself when it blows up; its warning counters tell us it did.
+            bad = [w for w in _BAD_STATE_WARNINGS if d.warning[w].number > 0]
+            if bad or not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
+                self.unstable_reason = "simulation unstable: NaN or huge value in the state"
+                break
+        self.t_s += 1.0 / CONTROL_HZ
+        self.n_steps += 1
+        self._markers_cache = None
+        if not self.unstable_reason:
+            self._last_contacts = self._pad_contacts()
+            deepest = max((c.penetration_m for cs in self._last_contacts.values() for c in cs), default=0.0)
+            if deepest > 0.006:
+                self.unstable_reason = f"simulation unstable: pad penetration {deepest * 1000:.1f} mm"
+        self.monitor.update()
+        return StepInfo(t_s=self.t_s, unstable=bool(self.unstable_reason), reason=self.unstable_reason)
+
+    # ----------------------------------------------------------------- readout
+    def joint_positions(self) -> np.ndarray:
+        return self.data.qpos[self._joint_qpos].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[self._joint_dof].copy()
+
+    @property
+    def plunger_m(self) -> float:
+        return float(self.data.qpos[self.plunger_qpos])
+
+    @property
+    def rail_m(self) -> float:
+        return float(self.data.qpos[self.rail_qpos])
+
+    def sensor_frame(self, finger: str) -> tuple[np.ndarray, np.ndarray]:
+        sid = self.sensor_site[finger]
+        return self.data.site_xpos[sid].copy(), self.data.site_xmat[sid].reshape(3, 3).copy()
+
+    def apex_m(self, finger: str) -> np.ndarray:
+        pos, rot = self.sensor_frame(finger)
+        return pos + rot[:, 2] * DOME_RADIUS_MM / 1000.0
+
+    def _pad_contacts(self) -> dict[str, list[PadContact]]:
+        m, d = self.model, self.data
+        out: dict[str, list[PadContact]] = {f: [] for f in FINGERS}
+        pad_of = {g: f for f, g in self.pad_geom.items()}
+        force6 = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if g1 in pad_of:
+                finger, other, sign = pad_of[g1], g2, 1.0
+            elif g2 in pad_of:
+                finger, other, sign = pad_of[g2], g1, -1.0
+            else:
+                continue
+            if c.dist >= 0:
+                continue
+            mujoco.mj_contactForce(m, d, i, force6)
+            frame = c.frame.reshape(3, 3)
+            f_world = frame.T @ force6[:3]  # force on geom2, world frame
+            normal = frame[0] * sign  # from the pad towards the other geom
+            on_pad = -f_world if sign > 0 else f_world
+            out[finger].append(
+                PadContact(point_m=c.pos.copy(), normal_into_object=normal, penetration_m=-float(c.dist),
+                           force_on_pad_n=on_pad, geom=other)
+            )
+        return out
+
+    def contacts(self) -> dict[str, list[PadContact]]:
+        return self._last_contacts
+
+    def contact_force_n(self, finger: str) -> float:
+        """Ground truth: total normal contact force on a pad (N), for tests and the outcome monitor."""
+        return float(sum(-(c.force_on_pad_n @ c.normal_into_object) for c in self._last_contacts[finger]))
+
+    def marker_clouds(self) -> dict[str, np.ndarray]:
+        if self._markers_cache is None:
+            self._markers_cache = {
+                f: self.gels[f].markers(self._last_contacts[f], *self.sensor_frame(f)) for f in FINGERS
+            }
+        return self._markers_cache
+
+    def tactile(self) -> dict[str, FingertipFrame]:
+        frames = {}
+        for f, markers in self.marker_clouds().items():
+            r = read_markers(markers, self.gels[f].reference_mm)
+            frames[f] = FingertipFrame(markers_mm=markers, force_n=r.force_n, cop_mm=r.cop_mm)
+        return frames
+
+    # ---------------------------------------------------------------- images
+    def render_fixed(self) -> np.ndarray:
+        h, w = self.config.fixed_camera_hw
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, height=h, width=w)
+        self._renderer.update_scene(self.data, camera="fixed_rgb")
+        return self._renderer.render().copy()
+
+    def render_tactile(self, clouds: dict[str, np.ndarray] | None = None) -> dict[str, dict[str, np.ndarray]]:
+        from lerobot_dextac.tactile.render import StereoRig, render_stereo
+
+        if self._tactile_rig is None:
+            self._tactile_rig = StereoRig.default()
+        clouds = clouds or self.marker_clouds()
+        out = {}
+        for f, markers in clouds.items():
+            left, right = render_stereo(markers, self._tactile_rig, hw=tuple(self.config.tactile_hw))
+            out[f] = {"left": left, "right": right}
+        return out
+
+    def read_state(self, images: bool | None = None) -> HandState:
+        images = self.config.render_images if images is None else images
+        tips = self.tactile()
+        fixed = None
+        if images:
+            fixed = self.render_fixed()
+            for f, pair in self.render_tactile({f: t.markers_mm for f, t in tips.items()}).items():
+                tips[f].images = pair
+        return HandState(joints_rad=self.joint_positions(), fingertips=tips, fixed_rgb=fixed)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

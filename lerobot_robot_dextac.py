@@ -1,0 +1,1 @@
+import lerobot_dextac  # noqa: F401  (LeRobot plugin discovery imports this module)

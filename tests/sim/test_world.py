@@ -1,0 +1,105 @@
+import numpy as np
+import pytest
+
+from lerobot_dextac.sim.outcome import FAILURE, PARTIAL, SUCCESS, OutcomeMonitor
+from lerobot_dextac.sim.teacher import ScriptedTeacher
+from lerobot_dextac.sim.world import DextacSim, SimConfig
+
+
+def _cfg(**kw):
+    return SimConfig(**{"render_images": False, **kw})
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("start", "half", "unknown start 'half'"),
+    ("mode", "torque", "unknown mode 'torque'"),
+    ("syringe_ml", 45, "unknown syringe size 45"),
+    ("tactile_hw", (4, 4), "tactile_hw must be"),
+])
+def test_bad_config(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        DextacSim(_cfg(**{field: value}))
+
+
+def test_teaching_mode_is_backdrivable_deployment_is_not():
+    """A force on the fingertip moves the finger with the servos off, hardly with them on."""
+    moved = {}
+    for mode in ("teaching", "deployment"):
+        sim = DextacSim(_cfg(mode=mode))
+        q0 = sim.joint_positions()
+
+        def push(s):
+            s.data.xfrc_applied[s.tip_body["index"], :3] = [0.0, -0.5, 0.0]
+
+        for _ in range(15):
+            sim.step(q_target=q0 if mode == "deployment" else None, applied=push)
+        moved[mode] = np.abs(sim.joint_positions() - q0)[3:7].max()  # the index finger
+    assert moved["teaching"] > 0.05
+    assert moved["deployment"] < 0.3 * moved["teaching"]
+
+
+def test_deterministic_per_seed():
+    def run(seed):
+        sim = DextacSim(_cfg(mode="teaching", seed=seed))
+        teacher = ScriptedTeacher(sim)
+        for _ in range(80):
+            sim.step(applied=teacher.apply)
+        return sim.joint_positions(), sim.plunger_m
+
+    a, b, c = run(1), run(1), run(2)
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1]
+    assert not np.allclose(a[0], c[0])
+
+
+def test_nan_command_is_rejected_and_instability_is_a_failure():
+    sim = DextacSim(_cfg())
+    with pytest.raises(ValueError, match="11 finite joint angles"):
+        sim.step(q_target=np.full(11, np.nan))
+    sim.data.qvel[:] = np.nan  # a blown-up state
+    sim.step(q_target=sim.joint_positions())
+    result = sim.monitor.result()
+    assert result.outcome == FAILURE and "unstable" in result.reason
+    assert sim.monitor.done
+
+
+class _FakeSim:
+    """Just what the outcome monitor reads, to drive it through hand-written histories."""
+
+    def __init__(self):
+        from lerobot_dextac.sim.syringe import syringe_spec
+
+        self.spec = syringe_spec(30)
+        self.unstable_reason = ""
+        self.plunger_m = 0.0
+        self.rail_m = 0.0
+        self.t_s = 0.0
+        self.touch = {"thumb": True, "index": True, "middle": True}
+        self.plunger_geoms = {1}
+
+    def finger_touches(self):
+        return {f: ({1} if t else set()) for f, t in self.touch.items()}
+
+
+def _run(history):
+    sim = _FakeSim()
+    mon = OutcomeMonitor(sim)
+    for plunger, rail, touch in history:
+        sim.plunger_m, sim.rail_m = plunger, rail
+        sim.touch.update(touch)
+        sim.t_s += 1 / 30
+        mon.update()
+    return mon.result()
+
+
+def test_outcome_classifier():
+    stroke = _FakeSim().spec.stroke_m
+    push = [(stroke * k / 30, 0.0, {}) for k in range(31)] + [(stroke, 0.0, {})] * 5
+    assert _run(push).outcome == SUCCESS
+    assert _run([(0.001, 0.0, {})] * 50).outcome == FAILURE  # never actuated
+    assert "slipped from the grasp" in _run([(0.003, 0.004 * k, {}) for k in range(5)]).reason
+    half = [(stroke * k / 60, 0.0, {}) for k in range(31)]
+    assert _run(half).outcome == PARTIAL
+    slip = push[:10] + [(stroke * 0.4, 0.0, {"thumb": False})] * 10
+    r = _run(slip)
+    assert r.outcome == PARTIAL and "thumb slipped" in r.reason

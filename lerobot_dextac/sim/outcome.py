@@ -3,8 +3,9 @@
 - Failure: the plunger was not actuated within 15 s, or the syringe slipped from the grasp (the barrel
   slid along its holder by more than ``SLIP_LIMIT_M`` after the grasp closed), or the simulation went
   unstable;
-- Partial: the plunger moved but did not reach its stop, or the thumb slipped off the plunger during the
-  push (or another finger lost the syringe then);
+- Partial: the plunger moved but did not reach its stop, or the thumb slipped off during the push (its
+  fingertip left the plunger, or its dome centre slid out past the thumb rest's rim), or
+  another finger lost the syringe then;
 - Success: the plunger reached its stop with no finger losing contact with the syringe.
 
 Nothing here decides what happens: contacts, plunger travel and barrel slip are read from MuJoCo's state
@@ -37,6 +38,7 @@ class Outcome:
     plunger_fraction: float
     barrel_slip_mm: float
     t_s: float
+    thumb_max_offset_mm: float  # furthest the thumb's dome centre got from the plunger axis while touching it
     lost_contact: dict[str, bool] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -53,13 +55,18 @@ class OutcomeMonitor:
         self.no_contact_steps = {f: 0 for f in FINGERS}
         self.lost = {f: False for f in FINGERS}
         self.full_steps = 0
+        self.thumb_max_offset_m = 0.0
         self.unstable = ""
 
     def in_contact(self) -> dict[str, bool]:
-        """Index and middle: touching the syringe anywhere; thumb: touching the plunger."""
-        touches = self.sim.finger_touches()
+        """Whether each fingertip (its sensor pad) touches the syringe; for the thumb, the plunger.
+        A thumb whose pad has slid off the rest has slipped off, even if its knuckle still pushes."""
+        touches = self.sim.pad_touches()
         plunger = self.sim.plunger_geoms
-        return {f: bool(touches[f] & plunger) if f == "thumb" else bool(touches[f]) for f in FINGERS}
+        out = {f: bool(touches[f] & plunger) if f == "thumb" else bool(touches[f]) for f in FINGERS}
+        if out["thumb"] and self.sim.thumb_offset_m() > self.sim.spec.rest_radius_m:
+            out["thumb"] = False  # the fingertip has slid past the rim: touching only the rest's edge
+        return out
 
     def update(self) -> None:
         sim = self.sim
@@ -67,6 +74,8 @@ class OutcomeMonitor:
             self.unstable = sim.unstable_reason
             return
         touching = self.in_contact()
+        if sim.pad_touches()["thumb"] & sim.plunger_geoms:
+            self.thumb_max_offset_m = max(self.thumb_max_offset_m, sim.thumb_offset_m())
         plunger = sim.plunger_m
         self.max_plunger_m = max(self.max_plunger_m, plunger)
         if self.grasp_rail_m is None and all(touching.values()):
@@ -93,7 +102,7 @@ class OutcomeMonitor:
         frac = self.max_plunger_m / sim.spec.stroke_m
         slip_mm = self.max_slip_m * 1000.0
         common = dict(plunger_fraction=round(frac, 4), barrel_slip_mm=round(slip_mm, 2), t_s=round(sim.t_s, 3),
-                      lost_contact=dict(self.lost))
+                      thumb_max_offset_mm=round(self.thumb_max_offset_m * 1000.0, 2), lost_contact=dict(self.lost))
         if self.unstable:
             return Outcome(FAILURE, self.unstable, **common)
         if self.max_slip_m > SLIP_LIMIT_M:

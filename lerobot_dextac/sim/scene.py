@@ -27,6 +27,10 @@ SYRINGE_FRICTION = 0.5  # polypropylene against the gel pad's silicone sheath (p
 THUMB_REST_FRICTION = 0.3
 SYRINGE_RGBA = (0.92, 0.94, 0.97, 0.55)
 PLUNGER_RGBA = (0.55, 0.75, 0.95, 1.0)
+# Joint friction is a soft constraint in MuJoCo: with the default impedance a light plunger pushed
+# through a finger creeps at a fraction of its breakaway force (a 0.4 N push moved a 1.8 N plunger at
+# 9 mm/s). A near-hard impedance and a short time constant make frictionloss act as real stiction.
+_STICTION = dict(solref_friction=[0.002, 1.0], solimp_friction=[0.999, 0.9999, 0.001, 0.5, 2.0], armature=0.02)
 
 
 def _quat(rotation: np.ndarray) -> np.ndarray:
@@ -44,6 +48,7 @@ def build_model(spec: SyringeSpec, pose: SyringePose, scene_xml: Path | str = SC
     body.add_joint(
         name="syringe_rail", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1],
         range=[-RAIL_RANGE_M, RAIL_RANGE_M], frictionloss=RAIL_FRICTION_N, damping=RAIL_DAMPING_NS_PER_M,
+        **_STICTION,
     )
     common = dict(friction=[SYRINGE_FRICTION, 0.005, 0.0001], rgba=SYRINGE_RGBA, condim=4)
     body.add_geom(
@@ -59,19 +64,22 @@ def build_model(spec: SyringeSpec, pose: SyringePose, scene_xml: Path | str = SC
     plunger = body.add_body(name="plunger", pos=[0, 0, 0])
     plunger.add_joint(
         name="plunger_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1], range=[0, spec.stroke_m],
-        frictionloss=spec.breakaway_n, damping=spec.flow_damping_ns_per_m,
+        frictionloss=spec.breakaway_n, damping=spec.flow_damping_ns_per_m, **_STICTION,
     )
-    rest_z = -spec.rest_gap_m - spec.rest_thickness_m / 2
+    # The thumb press is a shallow dome (a flattened ellipsoid, rest_thickness_m high): off its centre
+    # the surface normal tilts, so an off-centre thumb feels it as a CoP shift, and a push past the
+    # friction angle slides the thumb outwards, off the rim.
     plunger.add_geom(
-        name="thumb_rest", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[spec.rest_radius_m, spec.rest_thickness_m / 2, 0], pos=[0, 0, rest_z],
+        name="thumb_rest", type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+        size=[spec.rest_radius_m, spec.rest_radius_m, spec.rest_thickness_m],
+        pos=[0, 0, -spec.rest_gap_m + spec.rest_thickness_m],
         mass=spec.plunger_mass_kg * 0.3, priority=2,
         **{**common, "rgba": PLUNGER_RGBA, "friction": [THUMB_REST_FRICTION, 0.005, 0.0001]},
     )
-    rod_len = spec.rest_gap_m + 0.01 - 0.001  # starts 1 mm behind the rest face, inside the disc
+    rod_len = spec.rest_gap_m + 0.01 - 2 * spec.rest_thickness_m  # starts inside the dome
     plunger.add_geom(
         name="rod", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[spec.rod_radius_m, rod_len / 2, 0],
-        pos=[0, 0, -spec.rest_gap_m + 0.001 + rod_len / 2], mass=spec.plunger_mass_kg * 0.7,
+        pos=[0, 0, -spec.rest_gap_m + 2 * spec.rest_thickness_m + rod_len / 2], mass=spec.plunger_mass_kg * 0.7,
         **{**common, "rgba": PLUNGER_RGBA},
     )
     # The rod runs through the flange and barrel: no contact between the two syringe bodies, and

@@ -30,11 +30,13 @@ APPROACH_S = 1.4
 CLOSE_S = 0.7
 SETTLE_S = 0.5
 PUSH_SPEED_M_S = 0.012  # a careful human push
+PUSH_MARGIN_N = 1.0  # a person pushes clearly above the breakaway force
 KP_N_PER_M = 120.0
 KD_NS_PER_M = 3.0
 MAX_GUIDE_FORCE_N = 8.0
 STANDOFF_M = 0.012  # pre-grasp distance from the contact surface
 HOLD_KP_N_PER_M = 300.0  # index/middle: how firmly the person holds the flange in place
+GRIP_MARGIN_N = 0.3  # each of index/middle squeezes this much over half the thumb's push
 
 
 def _min_jerk(s: float) -> float:
@@ -50,8 +52,8 @@ class TeacherForces:
 
 def teacher_forces(sim: DextacSim) -> TeacherForces:
     spec = sim.spec
-    push = spec.breakaway_n + spec.flow_damping_ns_per_m * PUSH_SPEED_M_S + 0.25
-    return TeacherForces(thumb_push_n=push, grip_n=0.5 * push + 0.6)
+    push = spec.breakaway_n + spec.flow_damping_ns_per_m * PUSH_SPEED_M_S + PUSH_MARGIN_N
+    return TeacherForces(thumb_push_n=push, grip_n=0.5 * push + GRIP_MARGIN_N)
 
 
 class ScriptedTeacher:
@@ -97,6 +99,15 @@ class ScriptedTeacher:
             return "grip"
         return "push"
 
+    def thumb_along_n(self, t: float) -> float:
+        """The thumb's push along the barrel axis at episode time ``t``: light in the grip phase, then a
+        smooth ramp to the full push."""
+        if self.phase() != "push":
+            return 0.4
+        if self.push_t0 is None:
+            self.push_t0 = t
+        return 0.4 + _min_jerk((t - self.push_t0) / 0.6) * (self.forces.thumb_push_n - 0.4)
+
     def apply(self, sim: DextacSim) -> None:
         t = sim.t_s - self.t0
         phase = self.phase()
@@ -126,20 +137,14 @@ class ScriptedTeacher:
                 err_t = err - press * (err @ press)
                 vel_t = vel - press * (vel @ press)
                 if f == "thumb":
-                    if phase == "grip":
-                        along = 0.4
-                    else:
-                        if self.push_t0 is None:
-                            self.push_t0 = t
-                        ramp = _min_jerk((t - self.push_t0) / 0.6)
-                        along = 0.4 + ramp * (self.forces.thumb_push_n - 0.4)
+                    along = self.thumb_along_n(t)
                 else:
                     if f not in self.anchor:
                         self.anchor[f] = centre_goal.copy()
-                    ramp = _min_jerk((t - APPROACH_S - CLOSE_S) / SETTLE_S)
-                    # Hold the flange where it was gripped: more force if the syringe is pushed away.
+                    # Meet the thumb's push (half each) and hold the flange where it was gripped: more
+                    # force if the syringe is pushed away, less if it comes towards the thumb.
                     hold = HOLD_KP_N_PER_M * ((centre - self.anchor[f]) @ -press)
-                    along = 0.3 + ramp * (self.forces.grip_n - 0.3) + max(hold, -0.5)
+                    along = max(0.2, 0.5 * self.thumb_along_n(t) + GRIP_MARGIN_N + hold)
                 force = KP_N_PER_M * err_t - KD_NS_PER_M * vel_t + along * press - 1.5 * press * (vel @ press)
             norm = np.linalg.norm(force)
             if norm > MAX_GUIDE_FORCE_N:

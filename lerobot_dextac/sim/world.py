@@ -44,6 +44,7 @@ class SimConfig:
     tactile_hw: tuple[int, int] = (96, 128)
     render_images: bool = True
     extra_syringe_offset_m: tuple[float, float, float] | None = None
+    extra_syringe_yaw_rad: float = 0.0
     max_episode_s: float = 15.0
 
     def validate(self) -> None:
@@ -88,7 +89,9 @@ class DextacSim:
                 raise ValueError(f"unknown start {start!r}; allowed: {list(START_MODES)}")
             self.config.start = start
         extra = self.config.extra_syringe_offset_m
-        self.pose: SyringePose = sample_pose(self.spec, self.config.seed, None if extra is None else np.asarray(extra))
+        self.pose: SyringePose = sample_pose(
+            self.spec, self.config.seed, None if extra is None else np.asarray(extra), self.config.extra_syringe_yaw_rad
+        )
         model = build_model(self.spec, self.pose)
         if self._renderer is not None and self.model is not None:
             self._renderer.close()
@@ -151,6 +154,18 @@ class DextacSim:
                 elif g2 in geoms and g1 in self.syringe_geoms:
                     out[f].add(g1)
         return out
+
+    def pad_touches(self) -> dict[str, set[int]]:
+        """finger -> ids of the syringe geoms its fingertip pad touches now."""
+        return {f: {c.geom for c in cs if c.geom in self.syringe_geoms} for f, cs in self._last_contacts.items()}
+
+    def thumb_offset_m(self) -> float:
+        """Lateral distance of the thumb's dome centre from the plunger axis (m): beyond the thumb rest's
+        radius the fingertip is no longer over the rest, it has slipped off it."""
+        bid = self.model.body("plunger").id
+        origin, axis = self.data.xpos[bid], self.data.xmat[bid].reshape(3, 3)[:, 2]
+        rel = self.data.site_xpos[self.sensor_site["thumb"]] - origin
+        return float(np.linalg.norm(rel - axis * (rel @ axis)))
 
     def set_teaching(self, teaching: bool) -> None:
         """Teaching: servos off (zero gain). Deployment: XL330-like position servos on."""

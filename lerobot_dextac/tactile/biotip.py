@@ -18,14 +18,14 @@ import numpy as np
 N_MARKERS = 415
 DOME_RADIUS_MM = 10.0
 # Half-angle of the gel cap, measured from +z: the markers cover the apex and the pad-side flanks.
-DOME_HALF_ANGLE_DEG = 70.0
+DOME_HALF_ANGLE_DEG = 80.0
 # Press threshold delta of eq. (2), mm of marker displacement.
 PRESS_THRESHOLD_MM = 0.05
 # Force gain: newtons per mm of summed z-displacement of pressed markers (eq. 3): 1 N gives a sum of
-# about 24.4 mm on the simulated gel at 1-5 N (within 3%). Identified in the
+# about 19.5 mm on the simulated gel at 1-5 N (within 3%). Identified in the
 # simulator by pressing a flat plate onto the pad at known forces (tests/tactile/test_gel_model.py
 # checks it); a real sensor has its own value in its calibration file.
-FORCE_GAIN_N_PER_MM = 0.041
+FORCE_GAIN_N_PER_MM = 0.0514
 
 
 def dome_markers(

@@ -29,13 +29,13 @@ def test_teaching_mode_is_backdrivable_deployment_is_not():
         q0 = sim.joint_positions()
 
         def push(s):
-            s.data.xfrc_applied[s.tip_body["index"], :3] = [0.0, -0.5, 0.0]
+            s.data.xfrc_applied[s.tip_body["index"], :3] = [0.0, 0.0, 0.5]  # flexes the finger
 
         for _ in range(15):
             sim.step(q_target=q0 if mode == "deployment" else None, applied=push)
         moved[mode] = np.abs(sim.joint_positions() - q0)[3:7].max()  # the index finger
-    assert moved["teaching"] > 0.05
-    assert moved["deployment"] < 0.3 * moved["teaching"]
+    assert moved["teaching"] > 0.1
+    assert moved["deployment"] < 0.2 * moved["teaching"]
 
 
 def test_deterministic_per_seed():
@@ -77,7 +77,10 @@ class _FakeSim:
         self.touch = {"thumb": True, "index": True, "middle": True}
         self.plunger_geoms = {1}
 
-    def finger_touches(self):
+    def thumb_offset_m(self):
+        return 0.0
+
+    def pad_touches(self):
         return {f: ({1} if t else set()) for f, t in self.touch.items()}
 
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from lerobot_dextac.tactile.biotip import (
+    DOME_HALF_ANGLE_DEG,
     FORCE_GAIN_N_PER_MM,
     N_MARKERS,
     PRESS_THRESHOLD_MM,
@@ -17,7 +18,7 @@ def test_layout_is_415_markers_on_the_dome():
     assert p.shape == (N_MARKERS, 3) == (415, 3)
     np.testing.assert_allclose(np.linalg.norm(p, axis=1), 10.0, atol=1e-9)
     assert p[0].tolist() == [0.0, 0.0, 10.0]  # marker 0 is the apex
-    assert (p[:, 2] >= 10.0 * np.cos(np.radians(70.0)) - 1e-9).all()
+    assert (p[:, 2] >= 10.0 * np.cos(np.radians(DOME_HALF_ANGLE_DEG)) - 1e-9).all()
 
 
 def test_no_contact_gives_zero_force_and_mean_cop():

@@ -13,9 +13,9 @@
       <joint type="hinge" axis="0 0 1" damping="0.02" armature="0.0005" frictionloss="0.01"/>
       <geom contype="1" conaffinity="0" condim="3" friction="0.6 0.005 0.0001" rgba="0.25 0.25 0.28 1"
             solref="0.004 1"/>
-      <position kp="2.5" forcerange="-0.4 0.4" ctrlrange="-3 3"/>
+      <position kp="1.0" forcerange="-0.4 0.4" ctrlrange="-3 3"/>
       <default class="link">
-        <geom type="capsule" size="0.008" group="1"/>
+        <geom type="capsule" size="0.007" group="1"/>
       </default>
       <default class="pad">
         <!-- Gel pad: soft contact sets the BioTip force-indentation curve (see tactile/gel_model.py). -->
@@ -42,7 +42,7 @@
           <body name="L3" pos="0.0555 0 0">
             <inertial pos="0.01 0 0" mass="0.00125" diaginertia="1e-7 1e-7 1e-7"/>
             <joint name="joint3" range="-0.25 1.7"/>
-            <geom class="link" fromto="0 0 0 0.040 0 0"/>
+            <geom class="link" fromto="0 0 0 0.030 0 0"/>
             <body name="thumb_tip" pos="0.0570187 0.0023157 0.0000814" euler="0 1.5707963 0">
               <inertial pos="0 0 -0.025" mass="0.0164" diaginertia="2e-6 2e-6 1e-6"/>
               <geom name="thumb_pad" class="pad" pos="0 0 -0.010"/>
@@ -68,7 +68,7 @@
             <body name="L7" pos="0.036 0 0" euler="3.1415927 0 0">
               <inertial pos="0.01 0 0" mass="0.00125" diaginertia="1e-7 1e-7 1e-7"/>
               <joint name="joint7" axis="0 0 -1" range="-0.366 2.042"/>
-              <geom class="link" fromto="0 0 0 0.040 0 0"/>
+              <geom class="link" fromto="0 0 0 0.030 0 0"/>
               <body name="index_tip" pos="0.0570187 -0.0023157 -0.0000814" euler="0 1.5707963 0">
                 <inertial pos="0 0 -0.025" mass="0.0164" diaginertia="2e-6 2e-6 1e-6"/>
                 <geom name="index_pad" class="pad" pos="0 0 -0.010"/>
@@ -95,7 +95,7 @@
             <body name="L11" pos="0.036 0 0" euler="-3.1415927 0 0">
               <inertial pos="0.01 0 0" mass="0.00125" diaginertia="1e-7 1e-7 1e-7"/>
               <joint name="joint11" axis="0 0 -1" range="-0.366 2.042"/>
-              <geom class="link" fromto="0 0 0 0.040 0 0"/>
+              <geom class="link" fromto="0 0 0 0.030 0 0"/>
               <body name="middle_tip" pos="0.057019 -0.0023157 -0.0000814" euler="0 1.5707963 0">
                 <inertial pos="0 0 -0.025" mass="0.0164" diaginertia="2e-6 2e-6 1e-6"/>
                 <geom name="middle_pad" class="pad" pos="0 0 -0.010"/>

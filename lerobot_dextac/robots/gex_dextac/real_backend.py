@@ -1,0 +1,522 @@
+"""Real GX11 hand with three BioTip fingertips behind the :class:`HandBackend` interface.
+
+Motors: LeRobot's ``DynamixelMotorsBus`` (see :mod:`.motors`). Fingertips: per sensor a stereo
+camera pair (two LeRobot cameras, or one side-by-side device split in two) whose images go
+through :class:`lerobot_dextac.tactile.stereo.BioTipTracker` (marker detection, matching,
+triangulation, eqs. 1-4 against the reference captured at connect). The result is the same
+:class:`HandState` the simulator produces: joints in rad (GX11 order), per finger the (415, 3)
+marker cloud in mm (sensor frame, NaN where lost), force in N, CoP in mm, the two tactile images
+resized to ``tactile_hw`` and a health flag.
+
+Safety: torque is off in teaching mode (the person backdrives the hand), on only in deployment,
+and switched off on disconnect and on every error path before the error is raised.
+
+Heavy imports (cv2, dynamixel_sdk, LeRobot cameras) happen at connect, not at import.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from lerobot.cameras.configs import CameraConfig
+
+from lerobot_dextac.features import DEFAULT_IMAGE_HW, FINGERS, JOINT_NAMES, PAPER_IMAGE_HW
+from lerobot_dextac.robots.gex_dextac.backend import FingertipFrame, HandState
+from lerobot_dextac.robots.gex_dextac.motors import MotorSettings
+
+logger = logging.getLogger(__name__)
+
+ROBOT_NAME = "gex_dextac"
+
+
+def _opencv(device: str | int, hw: tuple[int, int], fps: int):
+    """LeRobot OpenCV camera config for a device path (``/dev/video2``) or index (``"2"``)."""
+    from lerobot.cameras.opencv.configuration_opencv import OpenCVCameraConfig  # imports cv2: keep lazy
+
+    dev = str(device)
+    index_or_path = int(dev) if dev.isdigit() else Path(dev)
+    return OpenCVCameraConfig(index_or_path=index_or_path, fps=fps, width=hw[1], height=hw[0], warmup_s=1)
+
+
+@dataclass
+class BioTipCameraSpec:
+    """Cameras and calibration of one BioTip.
+
+    Cameras: either ``left`` and ``right`` (two LeRobot camera configs of any type) or
+    ``side_by_side`` (one device whose frame is left|right, split in the middle); when none is set the
+    devices come from ``RealBackendConfig.tactile_cameras`` (or the default device indices).
+    ``sensor_id`` names the physical sensor: its stereo calibration is
+    ``<biotip_calibration_dir>/<sensor_id>.json`` unless ``calibration_file`` is set, and a file
+    written for another sensor id is refused."""
+
+    sensor_id: str = ""
+    left: CameraConfig | None = None
+    right: CameraConfig | None = None
+    side_by_side: CameraConfig | None = None
+    calibration_file: str | None = None
+
+    def validate(self, finger: str) -> None:
+        if not self.sensor_id:
+            raise ValueError(f"sensors.{finger}.sensor_id is empty: name the physical BioTip (e.g. 'biotip-{finger}')")
+        if (self.left is None) != (self.right is None) or (self.left is not None and self.side_by_side is not None):
+            raise ValueError(
+                f"sensors.{finger}: give both 'left' and 'right' camera configs, or one 'side_by_side' config, or "
+                f"none (then tactile_cameras is used); got left={self.left is not None}, right={self.right is not None}, "
+                f"side_by_side={self.side_by_side is not None}"
+            )
+
+
+def _default_sensors() -> dict[str, BioTipCameraSpec]:
+    return {f: BioTipCameraSpec(sensor_id=f"biotip-{f}") for f in FINGERS}
+
+
+@dataclass
+class RealBackendConfig:
+    """Real GX11 + BioTip hardware, used by ``GexDextac`` when ``backend=real`` (the robot passes its
+    ``real_*`` fields here with the prefix removed, plus ``tactile_hw``, ``fixed_camera_hw``, ``fps``)."""
+
+    port: str = "/dev/ttyUSB0"  # U2D2 / serial adapter of the Dynamixel bus
+    baudrate: int = 1_000_000
+    motor_ids: tuple[int, ...] = tuple(range(1, 12))  # GX11 joint order: thumb 1-3, index 4-7, middle 8-11
+    # +1 / -1 per joint: sign between motor ticks and the URDF joint angle (horn orientation).
+    joint_directions: tuple[float, ...] = (1.0,) * 11
+    # Motor calibration: <calibration_dir>/<robot_id>.json. None: LeRobot's default
+    # ($HF_LEROBOT_CALIBRATION/robots/gex_dextac); pass the robot's calibration_dir and id.
+    calibration_dir: str | None = None
+    robot_id: str = "gx11"
+    # Stereo calibrations <biotip_calibration_dir>/<sensor_id>.json; None: <calibration_dir>/biotip.
+    biotip_calibration_dir: str | None = None
+    motor_settings: MotorSettings = field(default_factory=MotorSettings)
+    sensors: dict[str, BioTipCameraSpec] = field(default_factory=_default_sensors)
+    # finger -> [left, right] OpenCV devices (path or index), or [one side-by-side device]; used for
+    # sensors without explicit camera configs. Missing fingers: indices 1+2k, 2+2k (k = 0, 1, 2).
+    tactile_cameras: dict[str, list[str]] = field(default_factory=dict)
+    tactile_camera_hw: tuple[int, int] = PAPER_IMAGE_HW  # (H, W) each tactile camera delivers (per side)
+    fixed_camera: str | None = "/dev/video0"  # OpenCV device of the fixed RGB camera; None: none
+    fixed_camera_hw: tuple[int, int] = DEFAULT_IMAGE_HW  # (H, W) of fixed_rgb in observations (resized)
+    tactile_hw: tuple[int, int] = DEFAULT_IMAGE_HW  # (H, W) of the tactile images in observations (resized)
+    fps: int = 30
+    teaching: bool = True  # True: torque off (kinesthetic teaching); False: deployment, servo on
+    camera_timeout_ms: float = 200.0  # wait per frame before counting it as missed
+    max_missed_frames: int = 15  # consecutive missed frames (0.5 s at 30 Hz) before a camera is declared dead
+    min_valid_fraction: float = 0.5  # fewer tracked markers than this fraction: sensor unhealthy
+
+    def resolved_calibration_dir(self) -> Path:
+        if self.calibration_dir:
+            return Path(self.calibration_dir).expanduser()
+        from lerobot.utils.constants import HF_LEROBOT_CALIBRATION, ROBOTS
+
+        return HF_LEROBOT_CALIBRATION / ROBOTS / ROBOT_NAME
+
+    def motor_calibration_path(self) -> Path:
+        return self.resolved_calibration_dir() / f"{self.robot_id}.json"
+
+    def stereo_calibration_path(self, finger: str) -> Path:
+        spec = self.sensors[finger]
+        if spec.calibration_file:
+            return Path(spec.calibration_file).expanduser()
+        base = Path(self.biotip_calibration_dir).expanduser() if self.biotip_calibration_dir else (
+            self.resolved_calibration_dir() / "biotip")
+        return base / f"{spec.sensor_id}.json"
+
+    def camera_configs(self, finger: str) -> dict:
+        """{"left": cfg, "right": cfg} or {"side_by_side": cfg} for one fingertip."""
+        spec = self.sensors[finger]
+        if spec.side_by_side is not None:
+            return {"side_by_side": spec.side_by_side}
+        if spec.left is not None:
+            return {"left": spec.left, "right": spec.right}
+        k = FINGERS.index(finger)
+        devices = list(self.tactile_cameras.get(finger, [str(1 + 2 * k), str(2 + 2 * k)]))
+        h, w = self.tactile_camera_hw
+        if len(devices) == 1:
+            return {"side_by_side": _opencv(devices[0], (h, 2 * w), self.fps)}
+        if len(devices) == 2:
+            return {"left": _opencv(devices[0], (h, w), self.fps), "right": _opencv(devices[1], (h, w), self.fps)}
+        raise ValueError(
+            f"tactile_cameras[{finger!r}] must list [left, right] devices or [one side-by-side device], got {devices}"
+        )
+
+    def validate(self) -> None:
+        from lerobot_dextac.robots.gex_dextac import motors
+
+        motors.check_motor_ids(self.motor_ids)
+        motors.check_directions(self.joint_directions)
+        self.motor_settings.validate()
+        from lerobot.motors.dynamixel.tables import AVAILABLE_BAUDRATES
+
+        if self.baudrate not in AVAILABLE_BAUDRATES:
+            raise ValueError(f"baudrate {self.baudrate} is not a Dynamixel baud rate; allowed: {AVAILABLE_BAUDRATES}")
+        if set(self.sensors) != set(FINGERS):
+            raise ValueError(f"sensors must have exactly the keys {list(FINGERS)}, got {sorted(self.sensors)}")
+        unknown = sorted(set(self.tactile_cameras) - set(FINGERS))
+        if unknown:
+            raise ValueError(f"tactile_cameras has unknown fingers {unknown}; allowed: {list(FINGERS)}")
+        for finger, spec in self.sensors.items():
+            spec.validate(finger)
+            self.camera_configs(finger)
+        ids = [s.sensor_id for s in self.sensors.values()]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"sensor_id values must differ between fingertips, got {ids}")
+        if not 0.0 < self.min_valid_fraction <= 1.0:
+            raise ValueError(f"min_valid_fraction must be in (0, 1], got {self.min_valid_fraction}")
+        if self.max_missed_frames < 1:
+            raise ValueError(f"max_missed_frames must be >= 1, got {self.max_missed_frames}")
+
+
+class RealHandError(RuntimeError):
+    """Hardware failure of the real hand; the motors were switched to torque off before it was raised."""
+
+
+class _MissedFrame(Exception):
+    pass
+
+
+def _describe(cam) -> str:
+    cfg = getattr(cam, "config", None)
+    where = getattr(cfg, "index_or_path", None) or getattr(cfg, "serial_number_or_name", None)
+    return f"{type(cam).__name__} {where}" if where is not None else type(cam).__name__
+
+
+def _read_frame(cam, what: str, timeout_ms: float) -> np.ndarray:
+    try:
+        frame = cam.async_read(timeout_ms=timeout_ms)
+    except TimeoutError as err:
+        raise _MissedFrame(f"{what} ({_describe(cam)}) delivered no frame within {timeout_ms:.0f} ms: {err}") from err
+    if frame is None or not isinstance(frame, np.ndarray) or frame.ndim != 3:
+        raise _MissedFrame(f"{what} ({_describe(cam)}) delivered {type(frame).__name__}, not an HxWx3 image")
+    return frame
+
+
+def _resize(img: np.ndarray, hw: tuple[int, int]) -> np.ndarray:
+    import cv2
+
+    h, w = hw
+    return img if img.shape[:2] == (h, w) else cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+
+
+class _Fingertip:
+    """One BioTip: its camera(s), tracker, and missed-frame count."""
+
+    def __init__(self, finger: str, spec: BioTipCameraSpec, cameras: dict, tracker):
+        self.finger, self.spec, self.cameras, self.tracker = finger, spec, cameras, tracker
+        self.missed = 0
+
+    def grab(self, timeout_ms: float) -> tuple[np.ndarray, np.ndarray]:
+        from lerobot_dextac.tactile.stereo import split_side_by_side
+
+        name = f"{self.finger} BioTip {self.spec.sensor_id!r}"
+        if "side_by_side" in self.cameras:
+            return split_side_by_side(_read_frame(self.cameras["side_by_side"], f"{name} side-by-side camera", timeout_ms))
+        return (
+            _read_frame(self.cameras["left"], f"{name} left camera", timeout_ms),
+            _read_frame(self.cameras["right"], f"{name} right camera", timeout_ms),
+        )
+
+
+class RealHandBackend:
+    """:class:`~lerobot_dextac.robots.gex_dextac.backend.HandBackend` over the real hardware.
+
+    ``bus_factory(config) -> DynamixelMotorsBus`` and ``camera_factory(dict[str, CameraConfig]) ->
+    dict[str, Camera]`` default to LeRobot's; tests inject a fake serial port and rendered cameras.
+
+    Without a motor calibration file, :meth:`connect` opens the motors only (torque off) so that
+    :meth:`calibrate` can run (the ``lerobot-calibrate`` flow); reading state and deployment refuse
+    until the hand is calibrated.
+    """
+
+    def __init__(self, config: RealBackendConfig, *, bus_factory=None, camera_factory=None):
+        config.validate()
+        self.config = config
+        self._bus_factory = bus_factory or _default_bus_factory
+        self._camera_factory = camera_factory or _default_camera_factory
+        self.bus = None
+        self.fingertips: dict[str, _Fingertip] = {}
+        self.fixed_camera = None
+        self.calibration: dict = {}
+        self._teaching = config.teaching
+        self._directions = np.asarray(config.joint_directions, dtype=np.float64)
+        self._limits = None
+        self._fixed_missed = 0
+
+    # ---- connection ----------------------------------------------------------------------------
+
+    @property
+    def is_connected(self) -> bool:
+        return self.bus is not None and self.bus.is_connected
+
+    @property
+    def teaching(self) -> bool:
+        return self._teaching
+
+    @property
+    def is_calibrated(self) -> bool:
+        return bool(self.calibration) and self._limits is not None
+
+    def connect(self, calibrate: bool = False) -> None:
+        """Open the bus (pinging all 11 IDs), switch torque off, load the motor calibration and
+        write it to the motors (or run it when ``calibrate`` and there is none), configure
+        current-based position mode, open the fixed and tactile cameras, load each stereo calibration
+        and tare each sensor (gel untouched!), then apply the teaching flag. Any failure leaves the
+        motors with torque off and everything closed."""
+        from lerobot_dextac.robots.gex_dextac import motors
+
+        if self.is_connected:
+            raise RealHandError("GX11 real backend is already connected")
+        try:
+            self.bus = self._bus_factory(self.config)
+            # The SDK opens the port at the handler's stored baud rate, and the handshake pings at it.
+            self.bus.port_handler.baudrate = self.config.baudrate
+            try:
+                self.bus.connect(handshake=True)
+            except RuntimeError as err:  # LeRobot's handshake: missing IDs / wrong models
+                missing = []
+                with contextlib.suppress(Exception):
+                    missing = [f"{n} (ID {i})" for n, i in zip(JOINT_NAMES, self.config.motor_ids) if self.bus.ping(i) is None]
+                raise RealHandError(
+                    f"GX11 on {self.config.port!r}: motor check failed; not answering: {missing or 'see below'} "
+                    f"(configured joint: ID {dict(zip(JOINT_NAMES, self.config.motor_ids))}):\n{err}"
+                ) from err
+            except ConnectionError as err:
+                cause = err.__cause__ if err.__cause__ is not None else err
+                raise RealHandError(
+                    f"GX11: cannot open the Dynamixel port {self.config.port!r} ({' '.join(str(cause).split())}); "
+                    "check the U2D2 cable and the port name (`lerobot-find-port`)"
+                ) from err
+            self.bus.set_baudrate(self.config.baudrate)
+            self.bus.disable_torque()  # before any EEPROM write, and safe whatever the hand's state
+            path = self.config.motor_calibration_path()
+            if path.is_file():
+                self.calibration = motors.load_motor_calibration(path, self.config.motor_ids)
+                self.bus.write_calibration(self.calibration)
+                self._limits = motors.calibrated_limits_rad(self.calibration, self._directions)
+            elif calibrate:
+                self.calibrate()
+            motors.configure_bus(self.bus, self.config.motor_settings)
+            if not self.is_calibrated:
+                logger.warning(
+                    "GX11: no motor calibration at %s: motors connected with torque off, cameras not opened; run "
+                    "`lerobot-calibrate --robot.type=gex_dextac --robot.backend=real`", path,
+                )
+                self._teaching = True
+                return
+            self._open_cameras()
+            self.set_teaching(self.config.teaching)
+        except BaseException:
+            self._shutdown()
+            raise
+        logger.info("GX11 real backend connected on %s", self.config.port)
+
+    def calibrate(self, input_fn=input) -> None:
+        """LeRobot-style motor calibration (torque off), saved to ``<calibration_dir>/<robot_id>.json``."""
+        from lerobot_dextac.robots.gex_dextac import motors
+
+        if self.bus is None or not self.bus.is_connected:
+            raise RealHandError("connect the GX11 bus before calibrating")
+        try:
+            calib = motors.run_calibration(self.bus, input_fn=input_fn)
+            path = motors.save_motor_calibration(calib, self.config.motor_calibration_path())
+            self.calibration = calib
+            self._limits = motors.calibrated_limits_rad(calib, self._directions)
+            self._teaching = True
+            logger.info("GX11 motor calibration saved to %s", path)
+        except BaseException:
+            self._torque_off_quietly()
+            raise
+
+    def _open_cameras(self) -> None:
+        from lerobot_dextac.tactile.stereo import BioTipTracker, StereoCalibration, TrackerConfig
+
+        if self.config.fixed_camera:
+            cam = self._camera_factory({"fixed": _opencv(self.config.fixed_camera, PAPER_IMAGE_HW, self.config.fps)})["fixed"]
+            self.fixed_camera = cam
+            try:
+                cam.connect()
+            except Exception as err:
+                raise RealHandError(f"fixed camera ({_describe(cam)}) failed to open: {err}") from err
+        tracker_cfg = TrackerConfig(min_valid_fraction=self.config.min_valid_fraction)
+        for finger in FINGERS:
+            spec = self.config.sensors[finger]
+            calib = StereoCalibration.load(self.config.stereo_calibration_path(finger), expected_sensor_id=spec.sensor_id)
+            cams = self._camera_factory(self.config.camera_configs(finger))
+            tip = _Fingertip(finger, spec, cams, BioTipTracker(calib, tracker_cfg))
+            self.fingertips[finger] = tip  # registered before connecting, so a failure closes it too
+            for side, cam in cams.items():
+                try:
+                    cam.connect()
+                except Exception as err:
+                    raise RealHandError(
+                        f"{finger} BioTip {spec.sensor_id!r}: {side} camera ({_describe(cam)}) failed to open: {err}"
+                    ) from err
+            try:
+                left, right = tip.grab(self.config.camera_timeout_ms * 5)
+                tip.tracker.tare(left, right)  # P_i(0): the gel must be untouched now
+            except (_MissedFrame, RuntimeError, ValueError) as err:
+                raise RealHandError(f"{finger} BioTip {spec.sensor_id!r}: cannot tare: {err}") from None
+
+    def disconnect(self) -> None:
+        """Torque off, close the bus and the cameras. Safe to call twice."""
+        self._shutdown()
+
+    def _shutdown(self) -> None:
+        self._torque_off_quietly()
+        if self.bus is not None:
+            with contextlib.suppress(Exception):
+                if self.bus.is_connected:
+                    self.bus.disconnect(disable_torque=False)  # torque already off (with retries)
+        cams = [c for tip in self.fingertips.values() for c in tip.cameras.values()]
+        for cam in cams + ([self.fixed_camera] if self.fixed_camera is not None else []):
+            with contextlib.suppress(Exception):
+                if cam.is_connected:
+                    cam.disconnect()
+        self.fingertips = {}
+        self.fixed_camera = None
+        self.bus = None
+
+    def _torque_off_quietly(self) -> None:
+        """Best effort: on an error path the bus may be the thing that failed."""
+        if self.bus is None:
+            return
+        try:
+            if self.bus.is_connected:
+                self.bus.port_handler.is_using = False  # a failed transfer can leave the SDK's lock set
+                self.bus.disable_torque(num_retry=3)
+                self._teaching = True
+        except Exception as err:  # noqa: BLE001
+            logger.error("GX11: could not switch torque off (%s): power the hand down", err)
+
+    @contextlib.contextmanager
+    def _hardware(self, what: str, need_calibration: bool = True):
+        """Run a hardware step; on any failure switch torque off, then raise naming the step."""
+        if not self.is_connected:
+            raise RealHandError(f"GX11 real backend is not connected ({what})")
+        if need_calibration and not self.is_calibrated:
+            raise RealHandError(
+                f"GX11 is not calibrated ({what}): run `lerobot-calibrate --robot.type=gex_dextac --robot.backend=real`"
+            )
+        try:
+            yield
+        except RealHandError:
+            self._torque_off_quietly()
+            raise
+        except Exception as err:
+            self._torque_off_quietly()
+            raise RealHandError(f"GX11 {what} failed on {self.config.port!r}: {err} (torque switched off)") from err
+
+    # ---- modes -------------------------------------------------------------------------------
+
+    def set_teaching(self, teaching: bool) -> None:
+        """True: torque off, the hand is backdriven by the person. False: hold the present pose
+        (goal := present position, so nothing jumps), then torque on in current-based position mode."""
+        what = "switching to " + ("teaching (torque off)" if teaching else "deployment (torque on)")
+        with self._hardware(what, need_calibration=not teaching):
+            if teaching:
+                self.bus.disable_torque()
+            else:
+                present = self.bus.sync_read("Present_Position", normalize=False)
+                self.bus.sync_write("Goal_Position", present, normalize=False)
+                self.bus.enable_torque()
+        self._teaching = bool(teaching)
+
+    # ---- I/O ---------------------------------------------------------------------------------
+
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) rad: calibrated range of motion within the URDF limits."""
+        from lerobot_dextac.robots.gex_dextac import motors
+
+        if self._limits is None:
+            return motors.URDF_LOWER_RAD.copy(), motors.URDF_UPPER_RAD.copy()
+        return self._limits[0].copy(), self._limits[1].copy()
+
+    def read_joints(self) -> np.ndarray:
+        """(11,) rad, GX11 joint order."""
+        from lerobot_dextac.robots.gex_dextac import motors
+
+        with self._hardware("reading joint positions"):
+            ticks = self.bus.sync_read("Present_Position", normalize=False)
+        return motors.ticks_to_rad([ticks[n] for n in JOINT_NAMES], self._directions)
+
+    def read_state(self) -> HandState:
+        q = self.read_joints()
+        with self._hardware("reading the cameras"):
+            tips = {finger: self._read_fingertip(tip) for finger, tip in self.fingertips.items()}
+            fixed = self._read_fixed()
+        return HandState(joints_rad=q, fingertips=tips, fixed_rgb=fixed)
+
+    def _missed(self, count: int, err: Exception) -> None:
+        if count >= self.config.max_missed_frames:
+            raise RealHandError(
+                f"{err}; {count} frames in a row missed (camera unplugged or stalled). Torque switched off."
+            ) from None
+
+    def _read_fixed(self) -> np.ndarray | None:
+        if self.fixed_camera is None:
+            return None
+        try:
+            img = _read_frame(self.fixed_camera, "fixed camera", self.config.camera_timeout_ms)
+        except _MissedFrame as err:
+            self._fixed_missed += 1
+            self._missed(self._fixed_missed, err)
+            return None
+        self._fixed_missed = 0
+        return _resize(img, self.config.fixed_camera_hw)
+
+    def _read_fingertip(self, tip: _Fingertip) -> FingertipFrame:
+        try:
+            left, right = tip.grab(self.config.camera_timeout_ms)
+        except _MissedFrame as err:
+            tip.missed += 1
+            self._missed(tip.missed, err)
+            # A short dropout: report the sensor unhealthy for this step (markers masked, no force).
+            lost = tip.tracker.lost_frame()
+            return FingertipFrame(markers_mm=lost.markers_mm, force_n=0.0, cop_mm=np.zeros(2), images={}, healthy=False)
+        tip.missed = 0
+        frame = tip.tracker.process(left, right)
+        return FingertipFrame(
+            markers_mm=frame.markers_mm,
+            force_n=float(frame.force_n),
+            cop_mm=np.asarray(frame.cop_mm, dtype=np.float64),
+            images={"left": _resize(left, self.config.tactile_hw), "right": _resize(right, self.config.tactile_hw)},
+            healthy=bool(frame.healthy),
+        )
+
+    def command_joints(self, q_target_rad: np.ndarray) -> None:
+        """Send 11 joint targets (rad). Ignored in teaching mode (torque is off, the person moves
+        the hand); otherwise clipped to :meth:`joint_limits` as a last guard and written as one
+        sync write of Goal_Position ticks."""
+        from lerobot_dextac.robots.gex_dextac import motors
+
+        q = np.asarray(q_target_rad, dtype=np.float64).reshape(-1)
+        if q.shape != (len(JOINT_NAMES),):
+            raise ValueError(f"q_target_rad must have {len(JOINT_NAMES)} values (GX11 joint order), got {q.shape}")
+        if self._teaching:
+            return
+        lo, hi = self.joint_limits()
+        ticks = motors.rad_to_ticks(np.clip(q, lo, hi), self._directions)
+        with self._hardware("commanding joints"):
+            self.bus.sync_write("Goal_Position", {n: int(t) for n, t in zip(JOINT_NAMES, ticks)}, normalize=False)
+
+    def retare(self) -> None:
+        """Capture new reference clouds P_i(0) (gel untouched)."""
+        with self._hardware("re-taring the BioTips"):
+            for tip in self.fingertips.values():
+                try:
+                    tip.tracker.tare(*tip.grab(self.config.camera_timeout_ms * 5))
+                except _MissedFrame as err:
+                    raise RealHandError(str(err)) from None
+
+
+def _default_bus_factory(config: RealBackendConfig):
+    from lerobot_dextac.robots.gex_dextac.motors import make_bus
+
+    return make_bus(config.port, config.motor_ids)
+
+
+def _default_camera_factory(configs):
+    from lerobot.cameras.utils import make_cameras_from_configs
+
+    return make_cameras_from_configs(configs)

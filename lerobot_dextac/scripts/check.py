@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--sizes", type=int, nargs="+", default=list(SIZES_ML), help=f"syringe sizes in mL, of {list(SIZES_ML)}")
     p.add_argument("--seeds", type=int, default=20, help="number of seeds per size (0..N-1)")
-    p.add_argument("--offset-mm", type=float, default=8.0, help="syringe shift for (c) and (d), mm")
+    p.add_argument("--offset-mm", type=float, default=6.0, help="syringe shift for (c) and (d), mm")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     p.add_argument("--json", type=str, default=None, help="write every episode's outcome to this file")
     args = p.parse_args(argv)

@@ -46,6 +46,20 @@ def run_teacher_episode(config: SimConfig) -> EpisodeResult:
     return EpisodeResult(outcome=sim.monitor.result(), actions=np.asarray(actions))
 
 
+def apply_action(sim: DextacSim, controller, action: np.ndarray):
+    """One deployment control step: read the BioTips, turn the 20-vector ``action`` (ACTION_KEYS order:
+    joint targets rad, F_d N, C_d mm) into joint targets with ``controller`` (a
+    :class:`~lerobot_dextac.controller.tactile_controller.TactileController`) and advance ``sim`` by one
+    30 Hz step. Returns the controller's :class:`ControllerStep` (errors, fallbacks). Shared by the
+    replays here and the ``dextac_syringe`` eval env, so both drive the hand the same way."""
+    tips = sim.tactile()
+    force = np.array([tips[f].force_n for f in FINGERS])
+    cop = np.stack([tips[f].cop_mm for f in FINGERS])
+    step = controller.step(sim.joint_positions(), action, force, cop)
+    sim.step(q_target=step.q_target)
+    return step
+
+
 def replay_episode(config: SimConfig, actions: np.ndarray, mode: str = "position", controller_config=None) -> EpisodeResult:
     """Replay taught actions on the deployment hand. ``position``: joint targets only; ``force`` /
     ``force_cop``: through the tactile controller (eq. 9, and eq. 10 with CoP). After the last action the
@@ -63,13 +77,9 @@ def replay_episode(config: SimConfig, actions: np.ndarray, mode: str = "position
     max_steps = int(cfg.max_episode_s * CONTROL_HZ)
     while sim.n_steps < max_steps and not sim.monitor.done:
         action = actions[min(sim.n_steps, len(actions) - 1)]
-        tips = sim.tactile()
-        force = np.array([tips[f].force_n for f in FINGERS])
-        cop = np.stack([tips[f].cop_mm for f in FINGERS])
-        step = controller.step(sim.joint_positions(), action, force, cop)
+        step = apply_action(sim, controller, action)
         result.force_error_n.append(step.force_error)
         result.cop_error_mm.append(step.cop_error)
-        sim.step(q_target=step.q_target)
     sim.close()
     result.outcome = sim.monitor.result()
     return result

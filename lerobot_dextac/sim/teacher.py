@@ -8,19 +8,18 @@ flange (needle side), the thumb lands on the centre of the thumb rest and pushes
 at a steady, careful speed. The index and middle fingers hold the flange where it was gripped
 (a stiff hold along the barrel axis), as a person steadies the syringe while the thumb pushes.
 
-Forces: thumb push = breakaway + flow damping x target speed + margin; each of index/middle holds a bit
-over half the thumb force so the barrel does not slide in its holder.
+Forces: thumb push = breakaway + flow damping x target speed + margin; each of index/middle meets half
+the thumb's push plus a margin, so the barrel does not slide in its holder.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
-from lerobot_dextac.features import FINGER_JOINTS, FINGERS
+from lerobot_dextac.features import FINGERS
 from lerobot_dextac.tactile.biotip import DOME_RADIUS_MM
 
 if TYPE_CHECKING:
@@ -44,31 +43,22 @@ def _min_jerk(s: float) -> float:
     return s * s * s * (10 - 15 * s + 6 * s * s)
 
 
-@dataclass
-class TeacherForces:
-    thumb_push_n: float
-    grip_n: float  # per finger, index and middle
-
-
-def teacher_forces(sim: DextacSim) -> TeacherForces:
+def thumb_push_n(sim: DextacSim) -> float:
+    """The teacher's full thumb push for this syringe, N."""
     spec = sim.spec
-    push = spec.breakaway_n + spec.flow_damping_ns_per_m * PUSH_SPEED_M_S + PUSH_MARGIN_N
-    return TeacherForces(thumb_push_n=push, grip_n=0.5 * push + GRIP_MARGIN_N)
+    return spec.breakaway_n + spec.flow_damping_ns_per_m * PUSH_SPEED_M_S + PUSH_MARGIN_N
 
 
 class ScriptedTeacher:
     """Call :meth:`apply` before every physics substep (``sim.step(applied=teacher.apply)``)."""
 
-    def __init__(self, sim: DextacSim, push_speed_m_s: float = PUSH_SPEED_M_S):
+    def __init__(self, sim: DextacSim):
         self.sim = sim
-        self.forces = teacher_forces(sim)
-        self.push_speed = push_speed_m_s
+        self.thumb_push_n = thumb_push_n(sim)
         self.t0 = sim.t_s
         self.start_centre = {f: sim.sensor_frame(f)[0] for f in FINGERS}
         self.anchor: dict[str, np.ndarray] = {}
         m = sim.model
-        self._dofs = {f: np.array([m.jnt_dofadr[m.joint(j).id] for j in FINGER_JOINTS[f]]) for f in FINGERS}
-        self._qadr = {f: np.array([m.jnt_qposadr[m.joint(j).id] for j in FINGER_JOINTS[f]]) for f in FINGERS}
         self._jac = np.zeros((3, m.nv))
         self.push_t0: float | None = None
 
@@ -106,7 +96,7 @@ class ScriptedTeacher:
             return 0.4
         if self.push_t0 is None:
             self.push_t0 = t
-        return 0.4 + _min_jerk((t - self.push_t0) / 0.6) * (self.forces.thumb_push_n - 0.4)
+        return 0.4 + _min_jerk((t - self.push_t0) / 0.6) * (self.thumb_push_n - 0.4)
 
     def apply(self, sim: DextacSim) -> None:
         t = sim.t_s - self.t0

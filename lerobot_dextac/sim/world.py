@@ -110,13 +110,6 @@ class DextacSim:
         self.tip_body = {f: m.body(f"{f}_tip").id for f in FINGERS}
         self.syringe_geoms = {m.geom(n).id for n in ("flange", "barrel", "thumb_rest", "rod")}
         self.plunger_geoms = {m.geom(n).id for n in ("thumb_rest", "rod")}
-        # Every geom of each finger's chain (links and pad): "a finger in contact" means any part of it.
-        finger_root = {"thumb": "L1", "index": "L4", "middle": "L8"}
-        self.finger_geoms = {}
-        for f, root in finger_root.items():
-            root_id = m.body(root).id
-            bodies = {b for b in range(m.nbody) if self._descends(b, root_id)}
-            self.finger_geoms[f] = {g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies}
         self.plunger_qpos = m.jnt_qposadr[m.joint("plunger_slide").id]
         self.rail_qpos = m.jnt_qposadr[m.joint("syringe_rail").id]
         self.set_teaching(self.config.mode == "teaching")
@@ -134,26 +127,6 @@ class DextacSim:
             from lerobot_dextac.sim.teacher import ScriptedTeacher
 
             ScriptedTeacher(self).settle_grasp()
-
-    def _descends(self, body: int, root: int) -> bool:
-        while body > 0:
-            if body == root:
-                return True
-            body = int(self.model.body_parentid[body])
-        return False
-
-    def finger_touches(self) -> dict[str, set[int]]:
-        """finger -> ids of the syringe geoms any part of the finger touches now."""
-        d = self.data
-        out = {f: set() for f in FINGERS}
-        for i in range(d.ncon):
-            g1, g2 = int(d.contact[i].geom1), int(d.contact[i].geom2)
-            for f, geoms in self.finger_geoms.items():
-                if g1 in geoms and g2 in self.syringe_geoms:
-                    out[f].add(g2)
-                elif g2 in geoms and g1 in self.syringe_geoms:
-                    out[f].add(g1)
-        return out
 
     def pad_touches(self) -> dict[str, set[int]]:
         """finger -> ids of the syringe geoms its fingertip pad touches now."""

@@ -11,9 +11,9 @@ _LAZY = {
     "HandKinematics": "lerobot_dextac.controller.kinematics",
     "IKResult": "lerobot_dextac.controller.kinematics",
     "TactileController": "lerobot_dextac.controller.tactile_controller",
-    "TactileControllerConfig": "lerobot_dextac.controller.tactile_controller",
+    "TactileControllerConfig": "lerobot_dextac.controller.config_tactile_controller",
     "ControllerStep": "lerobot_dextac.controller.tactile_controller",
-    "CONTROLLER_MODES": "lerobot_dextac.controller.tactile_controller",
+    "CONTROLLER_MODES": "lerobot_dextac.controller.config_tactile_controller",
     "run_controller_bench": "lerobot_dextac.controller.bench",
 }
 

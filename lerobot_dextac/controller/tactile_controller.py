@@ -9,11 +9,19 @@ normal force F_d, desired centre of pressure C_d) and the BioTip readings (F_t, 
    so moving along +z presses deeper into the object. With the position servo seen as a Cartesian
    spring of stiffness K, a target K⁻¹F_d beyond the contact makes the servo push with F_d
    (sim-notes: why replayed joints push too weakly). K is a fixed value or, by default, identified
-   each step from the joint stiffness: K = 1/(nᵀ J Kq⁻¹ Jᵀ n), J at q_d.
+   each step from the joint stiffness: K = 1/(nᵀ J Kq⁻¹ Jᵀ n), J at q_d. In force_cop mode, while in
+   contact, n is by default the gel's normal at the measured CoP (``cop_force_direction``): the CoP
+   says where on the dome the object is touched, so the push goes into the contact instead of along
+   the fingertip axis, which on a tilted contact would shove the finger sideways; K is identified
+   along that same n. In force mode (no CoP) n is always the sensor +z, as in the paper.
 3. CoP-informed reference (eq. 10, only while the finger is in contact): x_r = x_f + R_xy·P·(C_d − C_t),
    CoP in mm converted to m, R_xy = the sensor x, y axes at q_d. Sign: with the object fixed, moving
    the fingertip by d in its tangent plane moves the contact point on the gel by −d, so bringing the
-   contact from C_t to C_d needs d = −(C_d − C_t): P = −cop_gain·I (cop_gain > 0).
+   contact from C_t to C_d needs d = −(C_d − C_t): P = −cop_gain·I (cop_gain > 0). The correction is
+   proportional and stateless (eq. 10 is), so it needs a gain well above 1 to hold a finger that is
+   being shoved off-centre: the default 3 (with a 15 mm cap) held the thumb on the syringe's domed
+   thumb rest in all 80 runs of ``lerobot-dextac-check --seeds 20``; with 0.5 or 1 the thumb still slid
+   off in 2 of 4 trial runs (30 mL, 5 mm offset).
 4. per-finger damped-least-squares IK from q_d to x_r, then the joint limits.
 
 Safety: every output is finite and within the joint limits. A finger falls back to position control
@@ -32,82 +40,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lerobot_dextac.controller.config_tactile_controller import (  # noqa: F401  (re-exported)
+    CONTROLLER_MODES,
+    FORCE_DIRECTIONS,
+    TactileControllerConfig,
+)
 from lerobot_dextac.controller.kinematics import HandKinematics, servo_force_limit
 from lerobot_dextac.features import COP_SLICE, FINGERS, FORCE_SLICE, JOINT_SLICE, N_JOINTS, STATE_KEYS
 
 logger = logging.getLogger(__name__)
 
-CONTROLLER_MODES: tuple[str, ...] = ("position", "force", "force_cop")
 ACTION_DIM = len(STATE_KEYS)
-FORCE_DIRECTIONS: tuple[str, ...] = ("sensor_z", "contact_normal")
-
-
-@dataclass
-class TactileControllerConfig:
-    """Tactile controller settings (plain fields, draccus-friendly)."""
-
-    # "position": replay q_d (no tactile terms); "force": eq. 9; "force_cop": eqs. 9 and 10 (the paper's).
-    mode: str = "force_cop"
-    # Direction of the eq. 9 offset in force_cop mode: "sensor_z" (the fingertip's normal, as in the
-    # paper) or "contact_normal" (the gel's normal at the measured CoP: where the dome is touched, which
-    # is what the CoP tells; in force mode there is no CoP, so it always uses sensor_z).
-    cop_force_direction: str = "contact_normal"
-    # Hand model; None = the packaged lerobot_dextac/sim/assets/gx11_hand.xml.
-    mjcf_path: str | None = None
-    # Fingertip stiffness K along the sensor normal, N/m. None = identify each step from the joint
-    # stiffness below via the Jacobian (K = 1/(nᵀ J Kq⁻¹ Jᵀ n)).
-    stiffness_n_per_m: float | None = None
-    # Joint (servo) stiffness kp, N·m/rad, same for every joint. None = read from the MJCF actuators.
-    joint_kp_nm_per_rad: float | None = None
-    # CoP gain g: P = −g·I in the sensor x, y axes; metres of fingertip motion per metre of CoP error.
-    cop_gain: float = 3.0
-    # A finger is in contact (CoP term active) when its measured force exceeds this, N.
-    contact_force_threshold_n: float = 0.2
-    # F_d is clipped to [0, max_force_n], N, before use.
-    max_force_n: float = 10.0
-    # Per-step clamps of the corrections added to x_p: along the normal (force term) and in the
-    # tangent plane (CoP term), metres.
-    max_normal_correction_m: float = 0.03
-    max_tangential_correction_m: float = 0.015
-    # IK: iterations, convergence tolerance (m), DLS damping λ (m), and the residual (m) above which
-    # the target counts as unreachable and the finger holds its current joints.
-    ik_max_iters: int = 30
-    ik_tol_m: float = 1e-5
-    ik_damping_m: float = 2e-3
-    ik_max_residual_m: float = 5e-3
-
-    def __post_init__(self) -> None:
-        if self.mode not in CONTROLLER_MODES:
-            raise ValueError(f"unknown tactile controller mode {self.mode!r}; allowed: {', '.join(CONTROLLER_MODES)}")
-        if self.cop_force_direction not in FORCE_DIRECTIONS:
-            raise ValueError(
-                f"unknown cop_force_direction {self.cop_force_direction!r}; allowed: {', '.join(FORCE_DIRECTIONS)}"
-            )
-        positive = {
-            "max_force_n": self.max_force_n,
-            "ik_tol_m": self.ik_tol_m,
-            "ik_max_residual_m": self.ik_max_residual_m,
-        }
-        if self.stiffness_n_per_m is not None:
-            positive["stiffness_n_per_m"] = self.stiffness_n_per_m
-        if self.joint_kp_nm_per_rad is not None:
-            positive["joint_kp_nm_per_rad"] = self.joint_kp_nm_per_rad
-        non_negative = {
-            "cop_gain": self.cop_gain,
-            "contact_force_threshold_n": self.contact_force_threshold_n,
-            "max_normal_correction_m": self.max_normal_correction_m,
-            "max_tangential_correction_m": self.max_tangential_correction_m,
-            "ik_damping_m": self.ik_damping_m,
-        }
-        for name, v in positive.items():
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
-        for name, v in non_negative.items():
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
-        if self.ik_max_iters < 1:
-            raise ValueError(f"ik_max_iters must be >= 1, got {self.ik_max_iters!r}")
-
 
 @dataclass
 class ControllerStep:

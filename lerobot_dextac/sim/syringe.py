@@ -7,13 +7,14 @@ thumb rest face starts at z = -rest_gap_m and travels +z by ``stroke_m`` to its 
 Figures chosen and why:
 - barrel radii follow common 20/30/60 mL syringes (inner diameter 19.1, 21.7, 26.7, 29.0 mm for
   20/30/50/60 mL) with a 1.4 mm wall;
-- thumb rest radii grow with size (6 to 9 mm, small press discs); the smaller rest is what makes small syringes harder
-  (the paper's 30 mL column), because an off-centre thumb reaches the rim sooner;
+- the thumb rest is a shallow dome (3 mm high, radius 6 to 9 mm growing with size); the smaller rest
+  is what makes small syringes harder (the paper's 30 mL column): an off-centre thumb reaches the rim
+  sooner, and the dome's tilting normal is what the thumb's CoP senses;
 - the plunger stroke is a part fill (26-32 mm): the GX11's thumb can travel about 35 mm along the
   barrel axis while it opposes the index and middle fingers, so a full 30 mL stroke (81 mm) is out of
   its reach, as it is for the real hand;
-- breakaway (Coulomb) friction 1.6-2.2 N and flow damping 20-35 N·s/m are scaled to what the weak
-  XL330 fingers can push (0.52 N·m stall torque) while staying well above what a position servo at the
+- breakaway (Coulomb) stiction 1.6-2.2 N and flow damping 20-35 N·s/m are scaled to what the weak
+  XL330 fingers can push (0.52 N·m stall torque) while staying above what a position servo at the
   taught angles produces (see sim-notes: too little force on plain replay). Bigger stoppers rub more.
 """
 

@@ -13,12 +13,15 @@
       <joint type="hinge" axis="0 0 1" damping="0.02" armature="0.0005" frictionloss="0.01"/>
       <geom contype="1" conaffinity="0" condim="3" friction="0.6 0.005 0.0001" rgba="0.25 0.25 0.28 1"
             solref="0.004 1"/>
+      <!-- XL330-M288 in current-based position mode: a soft servo (1 N·m/rad: about 200-450 N/m at
+           the fingertip) with its torque capped near the 800 mA current limit. -->
       <position kp="1.0" forcerange="-0.4 0.4" ctrlrange="-3 3"/>
       <default class="link">
         <geom type="capsule" size="0.007" group="1"/>
       </default>
       <default class="pad">
-        <!-- Gel pad: soft contact sets the BioTip force-indentation curve (see tactile/gel_model.py). -->
+        <!-- Gel pad: a stiff-ish soft contact keeps penetration under 1 mm; the gel's indentation and
+             marker field come from the contact force (tactile/gel_model.py), not from this softness. -->
         <geom type="sphere" size="0.010" condim="4" friction="0.7 0.01 0.001" priority="1"
               solref="-30000 -350" solimp="0.99 0.99 0.001" rgba="0.85 0.85 0.80 1"/>
       </default>

@@ -1,0 +1,80 @@
+"""Settings of the DexTac tactile controller, kept apart from the controller so configs (robot, env)
+can embed them without importing Pinocchio or MuJoCo. Units are in the names; see
+:mod:`lerobot_dextac.controller.tactile_controller` for the equations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+CONTROLLER_MODES: tuple[str, ...] = ("position", "force", "force_cop")
+FORCE_DIRECTIONS: tuple[str, ...] = ("sensor_z", "contact_normal")
+
+
+@dataclass
+class TactileControllerConfig:
+    """Tactile controller settings (plain fields, draccus-friendly)."""
+
+    # "position": replay q_d (no tactile terms); "force": eq. 9; "force_cop": eqs. 9 and 10 (the paper's).
+    mode: str = "force_cop"
+    # Direction of the eq. 9 offset in force_cop mode: "sensor_z" (the fingertip's normal, as in the
+    # paper) or "contact_normal" (the gel's normal at the measured CoP: where the dome is touched, which
+    # is what the CoP tells; in force mode there is no CoP, so it always uses sensor_z).
+    cop_force_direction: str = "contact_normal"
+    # Hand model; None = the packaged lerobot_dextac/sim/assets/gx11_hand.xml.
+    mjcf_path: str | None = None
+    # Fingertip stiffness K along the sensor normal, N/m. None = identify each step from the joint
+    # stiffness below via the Jacobian (K = 1/(nᵀ J Kq⁻¹ Jᵀ n)).
+    stiffness_n_per_m: float | None = None
+    # Joint (servo) stiffness kp, N·m/rad, same for every joint. None = read from the MJCF actuators.
+    joint_kp_nm_per_rad: float | None = None
+    # CoP gain g: P = −g·I in the sensor x, y axes; metres of fingertip motion per metre of CoP error.
+    cop_gain: float = 3.0
+    # A finger is in contact (CoP term active) when its measured force exceeds this, N.
+    contact_force_threshold_n: float = 0.2
+    # F_d is clipped to [0, max_force_n], N, before use.
+    max_force_n: float = 10.0
+    # Per-step clamps of the corrections added to x_p: along the normal (force term) and in the
+    # tangent plane (CoP term), metres.
+    max_normal_correction_m: float = 0.03
+    max_tangential_correction_m: float = 0.015
+    # IK: iterations, convergence tolerance (m), DLS damping λ (m), and the residual (m) above which
+    # the target counts as unreachable and the finger holds its current joints.
+    ik_max_iters: int = 30
+    ik_tol_m: float = 1e-5
+    ik_damping_m: float = 2e-3
+    ik_max_residual_m: float = 5e-3
+
+    def __post_init__(self) -> None:
+        if self.mode not in CONTROLLER_MODES:
+            raise ValueError(f"unknown tactile controller mode {self.mode!r}; allowed: {', '.join(CONTROLLER_MODES)}")
+        if self.cop_force_direction not in FORCE_DIRECTIONS:
+            raise ValueError(
+                f"unknown cop_force_direction {self.cop_force_direction!r}; allowed: {', '.join(FORCE_DIRECTIONS)}"
+            )
+        positive = {
+            "max_force_n": self.max_force_n,
+            "ik_tol_m": self.ik_tol_m,
+            "ik_max_residual_m": self.ik_max_residual_m,
+        }
+        if self.stiffness_n_per_m is not None:
+            positive["stiffness_n_per_m"] = self.stiffness_n_per_m
+        if self.joint_kp_nm_per_rad is not None:
+            positive["joint_kp_nm_per_rad"] = self.joint_kp_nm_per_rad
+        non_negative = {
+            "cop_gain": self.cop_gain,
+            "contact_force_threshold_n": self.contact_force_threshold_n,
+            "max_normal_correction_m": self.max_normal_correction_m,
+            "max_tangential_correction_m": self.max_tangential_correction_m,
+            "ik_damping_m": self.ik_damping_m,
+        }
+        for name, v in positive.items():
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        for name, v in non_negative.items():
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+        if self.ik_max_iters < 1:
+            raise ValueError(f"ik_max_iters must be >= 1, got {self.ik_max_iters!r}")

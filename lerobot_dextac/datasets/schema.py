@@ -1,0 +1,137 @@
+"""Dataset features of DexTac recordings, built with LeRobot's own ``hw_to_dataset_features`` from the
+robot's observation/action features, so ``lerobot-record`` and ``lerobot-dextac-demos`` write the same
+columns. The demos writer adds the three (415, 3) marker clouds, which lerobot-record cannot store.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from lerobot.utils.constants import ACTION, OBS_STR
+from lerobot.utils.feature_utils import hw_to_dataset_features
+
+from lerobot_dextac.features import (
+    ACTION_KEYS,
+    CAMERAS,
+    DEFAULT_IMAGE_HW,
+    FINGERS,
+    FIXED_CAMERA,
+    STATE_KEYS,
+    marker_cloud_key,
+)
+from lerobot_dextac.tactile.biotip import N_MARKERS
+
+EPISODES_META = "meta/dextac_episodes.jsonl"  # our sidecar: per-episode seed, syringe, outcome, frames
+# Our sidecar: what eqs. (1)-(4) used when the dataset was written (reference clouds P_i(0) per finger, force
+# gain, press threshold), so force/CoP can be recomputed from the stored clouds whatever the code says later.
+BIOTIP_META = "meta/dextac_biotip.json"
+
+# LeRobot adds these to every dataset; they are not part of what we compare between schemas.
+DEFAULT_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+
+
+def hardware_features(fixed_camera_hw=DEFAULT_IMAGE_HW, tactile_hw=DEFAULT_IMAGE_HW) -> tuple[dict, dict]:
+    """(observation_features, action_features) of the ``gex_dextac`` robot, without building it."""
+    obs: dict = {k: float for k in STATE_KEYS}
+    for cam in CAMERAS:
+        hw = fixed_camera_hw if cam == FIXED_CAMERA else tactile_hw
+        obs[cam] = (int(hw[0]), int(hw[1]), 3)
+    return obs, {k: float for k in ACTION_KEYS}
+
+
+def marker_features() -> dict:
+    return {
+        marker_cloud_key(f): {"dtype": "float32", "shape": (N_MARKERS, 3), "names": ["marker", "xyz_mm"]}
+        for f in FINGERS
+    }
+
+
+def dataset_features(fixed_camera_hw=DEFAULT_IMAGE_HW, tactile_hw=DEFAULT_IMAGE_HW, use_videos: bool = True,
+                     markers: bool = True) -> dict:
+    """Features dict for ``LeRobotDataset.create``: ``observation.state`` (20), ``action`` (20), seven
+    ``observation.images.*`` and, with ``markers``, ``observation.tactile.<finger>_markers_mm`` (415, 3)."""
+    obs, act = hardware_features(fixed_camera_hw, tactile_hw)
+    feats = {**hw_to_dataset_features(act, ACTION, use_videos), **hw_to_dataset_features(obs, OBS_STR, use_videos)}
+    if markers:
+        feats.update(marker_features())
+    return feats
+
+
+def _normalise(feats: dict) -> dict:
+    """Comparable form: dtype, shape and names of every user feature (JSON round trip turns tuples into lists)."""
+    out = {}
+    for k, v in feats.items():
+        if k in DEFAULT_KEYS:
+            continue
+        out[k] = {"dtype": v["dtype"], "shape": list(v["shape"]), "names": v.get("names")}
+    return json.loads(json.dumps(out))
+
+
+def schema_differences(existing: dict, wanted: dict) -> list[str]:
+    """Human-readable differences between two feature dicts (empty when compatible)."""
+    a, b = _normalise(existing), _normalise(wanted)
+    diffs = [f"missing feature {k!r}" for k in b if k not in a]
+    diffs += [f"unexpected feature {k!r}" for k in a if k not in b]
+    for k in a.keys() & b.keys():
+        for field in ("dtype", "shape", "names"):
+            if a[k][field] != b[k][field]:
+                diffs.append(f"{k}: {field} {a[k][field]!r} in the dataset, {b[k][field]!r} wanted")
+    return sorted(diffs)
+
+
+class SchemaMismatch(ValueError):
+    pass
+
+
+def check_root(root: str | Path, features: dict) -> bool:
+    """Decide what may happen at ``root`` before anything is written.
+
+    Returns False when the root does not exist (create it), True when it holds a LeRobot dataset with
+    exactly these features (it may be resumed). Raises :class:`SchemaMismatch` when it holds a dataset of
+    another schema and ``FileExistsError`` when it is a non-empty folder without a dataset; in both cases
+    nothing there is touched.
+    """
+    root = Path(root)
+    if not root.exists() or (root.is_dir() and not any(root.iterdir())):
+        return False
+    info = root / "meta" / "info.json"
+    if not info.is_file():
+        raise FileExistsError(f"dataset root {str(root)!r} exists and is not a LeRobot dataset (no meta/info.json); "
+                              "choose an empty or new --root")
+    existing = json.loads(info.read_text())["features"]
+    diffs = schema_differences(existing, features)
+    if diffs:
+        raise SchemaMismatch(
+            f"dataset root {str(root)!r} already holds a dataset with a different schema; left untouched. "
+            f"Differences: {'; '.join(diffs[:8])}{' …' if len(diffs) > 8 else ''}. Use a new --root."
+        )
+    return True
+
+
+def read_episode_log(root: str | Path) -> list[dict]:
+    """The per-episode log the demos writer keeps next to LeRobot's metadata (empty if absent)."""
+    path = Path(root) / EPISODES_META
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def write_biotip_meta(root: str | Path, reference_mm: dict, force_gain_n_per_mm: float, press_threshold_mm: float) -> None:
+    path = Path(root) / BIOTIP_META
+    path.write_text(json.dumps({
+        "force_gain_n_per_mm": float(force_gain_n_per_mm), "press_threshold_mm": float(press_threshold_mm),
+        "reference_markers_mm": {f: [[round(float(v), 6) for v in p] for p in ref] for f, ref in reference_mm.items()},
+    }))
+
+
+def read_biotip_meta(root: str | Path) -> dict | None:
+    """The sidecar as {force_gain_n_per_mm, press_threshold_mm, reference_markers_mm: {finger: (415, 3)}}."""
+    path = Path(root) / BIOTIP_META
+    if not path.is_file():
+        return None
+    meta = json.loads(path.read_text())
+    import numpy as np
+
+    meta["reference_markers_mm"] = {f: np.asarray(v, dtype=np.float64) for f, v in meta["reference_markers_mm"].items()}
+    return meta

@@ -1,0 +1,92 @@
+"""Config of the ``gex_dextac`` robot: the GX11 hand with three BioTip fingertips.
+
+Kept cheap to import (no MuJoCo, no hardware SDK): LeRobot's plugin discovery imports it on every CLI
+call. Units are in the field names: ``_rad`` radians, ``_n`` newtons, ``_mm`` millimetres, ``_hw``
+(height, width) pixels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.robots.config import RobotConfig
+
+from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
+from lerobot_dextac.features import DEFAULT_IMAGE_HW, FPS
+
+BACKENDS: tuple[str, ...] = ("sim", "real")
+MODES: tuple[str, ...] = ("teaching", "deployment")
+START_MODES: tuple[str, ...] = ("open", "grasped")
+SYRINGE_SIZES_ML: tuple[int, ...] = (20, 30, 50, 60)  # mirrors lerobot_dextac.sim.syringe (no MuJoCo import here)
+DEFAULT_WORLD_ID = "gx11"
+
+
+def _check_hw(name: str, hw) -> tuple[int, int]:
+    try:
+        h, w = (int(v) for v in hw)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be (height, width) in pixels, got {hw!r}") from None
+    if not (8 <= h <= 2048 and 8 <= w <= 2048):
+        raise ValueError(f"{name} must have height and width in [8, 2048] pixels, got {hw!r}")
+    return h, w
+
+
+@RobotConfig.register_subclass("gex_dextac")
+@dataclass
+class GexDextacConfig(RobotConfig):
+    # "sim" (MuJoCo, default) or "real" (Dynamixel XL330 + BioTip cameras, see real_backend.py).
+    backend: str = "sim"
+    # "teaching": motors backdrivable (torque off), the hand is moved by a person (the gex_kinesthetic
+    # teleoperator) and send_action commands nothing. "deployment": position servos on, send_action
+    # drives the hand.
+    mode: str = "teaching"
+    # Robot and gex_kinesthetic teleoperator with the same world_id share one simulated world / one
+    # hardware handle (LeRobot builds them separately).
+    world_id: str = DEFAULT_WORLD_ID
+    fps: int = FPS
+
+    # ---- simulated hand (backend == "sim")
+    syringe_ml: int = 30  # 20, 30, 50 or 60
+    # Seed of the first episode; the k-th taught demonstration on this world uses seed + k.
+    seed: int = 0
+    start: str = "open"  # "open" (Experiment A) or "grasped" (Experiment B)
+    fixed_camera_hw: tuple[int, int] = DEFAULT_IMAGE_HW
+    tactile_hw: tuple[int, int] = DEFAULT_IMAGE_HW  # each of the six tactile images
+
+    # ---- safety limits, applied by send_action in both modes (and to the recorded action)
+    max_joint_step_rad: float = 0.10  # largest joint target change per frame from the measured joints
+    max_force_n: float = 6.0  # commanded fingertip normal force F_d is clipped to [0, max_force_n]
+    max_cop_mm: float = 9.0  # commanded CoP C_d is clipped to this radius from the dome axis
+
+    # ---- deployment: the tactile controller between the action and the joint targets
+    # (--robot.controller.mode=position|force|force_cop; gains and clamps, see TactileControllerConfig)
+    controller: TactileControllerConfig = field(default_factory=TactileControllerConfig)
+
+    # ---- real hand (backend == "real"): passed to real_backend.RealBackendConfig by field name with
+    # the ``real_`` prefix removed (fields that config does not declare are ignored).
+    real_port: str = "/dev/ttyUSB0"  # Dynamixel U2D2 serial port
+    real_baudrate: int = 1_000_000
+    real_fixed_camera: str = "/dev/video0"
+    # finger -> (left, right) camera device of its BioTip stereo pair; empty = the backend's defaults.
+    real_tactile_cameras: dict[str, list[str]] = field(default_factory=dict)
+    real_biotip_calibration_dir: str | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown gex_dextac backend {self.backend!r}; allowed: {list(BACKENDS)}")
+        if self.mode not in MODES:
+            raise ValueError(f"unknown gex_dextac mode {self.mode!r}; allowed: {list(MODES)}")
+        if self.start not in START_MODES:
+            raise ValueError(f"unknown start {self.start!r}; allowed: {list(START_MODES)}")
+        if int(self.syringe_ml) not in SYRINGE_SIZES_ML:
+            raise ValueError(f"unknown syringe size {self.syringe_ml!r} mL; allowed: {list(SYRINGE_SIZES_ML)}")
+        if self.fps != FPS:
+            raise ValueError(f"gex_dextac runs at {FPS} Hz (one simulated control step per frame), got fps={self.fps}")
+        if not self.world_id:
+            raise ValueError("world_id must be a non-empty string")
+        self.fixed_camera_hw = _check_hw("fixed_camera_hw", self.fixed_camera_hw)
+        self.tactile_hw = _check_hw("tactile_hw", self.tactile_hw)
+        for name in ("max_joint_step_rad", "max_force_n", "max_cop_mm"):
+            if not float(getattr(self, name)) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")

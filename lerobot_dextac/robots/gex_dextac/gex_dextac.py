@@ -1,0 +1,291 @@
+"""``gex_dextac``: the GX11 three-finger hand with BioTip fingertips as a LeRobot ``Robot``.
+
+Observation (names from :mod:`lerobot_dextac.features`): ``joint1.pos`` … ``joint11.pos`` (rad),
+``<finger>.force_n`` (N), ``<finger>.cop_x_mm`` / ``cop_y_mm`` (mm, sensor frame), the fixed camera
+``fixed_rgb`` and the six tactile images ``<finger>_tactile_<left|right>``, each (H, W, 3) uint8.
+Action: the DexTac a_t = joint targets (rad), F_d (N, one per finger), C_d (mm, x/y per finger), with the
+same 20 names as the scalar observation.
+
+Teaching mode: the motors are backdrivable, a ``gex_kinesthetic`` teleoperator on the same ``world_id``
+moves the hand, and ``send_action`` commands nothing (it validates, clips and returns the action).
+Deployment mode: ``send_action`` clips the action to the joint limits and the safety limits, hands it
+to the tactile controller (eqs. 8-10, :mod:`lerobot_dextac.controller.tactile_controller`), which turns
+it and the last observed force/CoP into joint targets, and returns the (clipped) action it was given;
+the controller's own record of the step (x_p, x_f, x_r, force and CoP errors, joint targets) is
+``robot.last_controller_step``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from functools import cached_property
+
+import numpy as np
+from lerobot.robots.robot import Robot
+
+from lerobot_dextac.features import (
+    ACTION_KEYS,
+    CAMERAS,
+    COP_SLICE,
+    FINGERS,
+    FIXED_CAMERA,
+    FORCE_SLICE,
+    JOINT_KEYS,
+    JOINT_SLICE,
+    STATE_KEYS,
+    STEREO_SIDES,
+    tactile_camera,
+)
+from lerobot_dextac.robots.gex_dextac import sim_backend
+from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
+
+logger = logging.getLogger(__name__)
+
+KINESTHETIC_TELEOP = "gex_kinesthetic"
+
+
+class NotConnectedError(RuntimeError):
+    pass
+
+
+class GexDextac(Robot):
+    config_class = GexDextacConfig
+    name = "gex_dextac"
+
+    def __init__(self, config: GexDextacConfig):
+        super().__init__(config)
+        self.config = config
+        self.backend = None
+        self.world: sim_backend.SharedWorld | None = None
+        # The hand's images do not come from LeRobot Camera objects (the backend renders or grabs them);
+        # lerobot-record only takes len() of this; 0 makes it write images in the record loop's thread
+        # instead of starting 4 writer threads per camera (28 threads; on 2 cores 2 writer threads were no
+        # faster than none, docs/recording.md).
+        self.cameras: dict = {}
+        self._lower: np.ndarray | None = None
+        self._upper: np.ndarray | None = None
+        self._last_joints: np.ndarray | None = None
+        self.last_state = None
+        self._controller = None  # built on first deployment command (loads Pinocchio)
+        self.last_controller_step = None
+
+    # ------------------------------------------------------------------ features
+    @cached_property
+    def _camera_shapes(self) -> dict[str, tuple[int, int, int]]:
+        shapes = {FIXED_CAMERA: (*self.config.fixed_camera_hw, 3)}
+        for f in FINGERS:
+            for s in STEREO_SIDES:
+                shapes[tactile_camera(f, s)] = (*self.config.tactile_hw, 3)
+        return {k: shapes[k] for k in CAMERAS}
+
+    @property
+    def observation_features(self) -> dict:
+        return {**{k: float for k in STATE_KEYS}, **self._camera_shapes}
+
+    @property
+    def action_features(self) -> dict:
+        return {k: float for k in ACTION_KEYS}
+
+    # ------------------------------------------------------------------ connection
+    @property
+    def is_connected(self) -> bool:
+        return self.backend is not None and self.backend.is_connected
+
+    @property
+    def is_calibrated(self) -> bool:
+        # sim: nothing to calibrate; real: the backend loads (or makes) its motor calibration file
+        return bool(getattr(self.backend, "is_calibrated", True)) if self.backend is not None else True
+
+    def calibrate(self) -> None:
+        if self.backend is not None and hasattr(self.backend, "calibrate"):
+            self.backend.calibrate()
+
+    def configure(self) -> None:
+        self.backend.set_teaching(self.config.mode == "teaching")
+
+    def connect(self, calibrate: bool = True) -> None:
+        if self.is_connected:
+            raise RuntimeError(f"{self} is already connected")
+        backend = self._make_backend()
+        backend.connect()
+        try:
+            self.world = sim_backend.attach_backend(self.config.world_id, backend, self.config.mode)
+        except Exception:
+            backend.disconnect()
+            raise
+        self.backend = backend
+        if calibrate and not self.is_calibrated:
+            self.calibrate()
+        self.configure()
+        self._lower, self._upper = (np.asarray(a, dtype=np.float64) for a in backend.joint_limits())
+        logger.info("%s connected (backend=%s, mode=%s, world_id=%s)", self, self.config.backend,
+                    self.config.mode, self.config.world_id)
+
+    def _make_backend(self):
+        cfg = self.config
+        if cfg.backend == "sim":
+            return sim_backend.SimHandBackend(
+                syringe_ml=cfg.syringe_ml, seed=cfg.seed, start=cfg.start, fixed_camera_hw=cfg.fixed_camera_hw,
+                tactile_hw=cfg.tactile_hw, teaching=cfg.mode == "teaching",
+            )
+        # backend == "real": the hardware backend is a separate module (separate issue); import it only here.
+        try:
+            from lerobot_dextac.robots.gex_dextac import real_backend
+        except ModuleNotFoundError as err:
+            if err.name and err.name.endswith("real_backend"):
+                raise RuntimeError(
+                    "gex_dextac backend='real' needs lerobot_dextac/robots/gex_dextac/real_backend.py "
+                    "(RealHandBackend, RealBackendConfig), which is not available in this install; "
+                    "use --robot.backend=sim"
+                ) from err
+            raise
+        if not hasattr(real_backend, "RealHandBackend") or not hasattr(real_backend, "RealBackendConfig"):
+            raise RuntimeError("real_backend.py must define RealHandBackend and RealBackendConfig")
+        names = {f.name for f in dataclasses.fields(real_backend.RealBackendConfig)}
+        # Our real_* fields with the prefix removed, plus the settings both backends share.
+        kwargs = {k[len("real_"):]: v for k, v in dataclasses.asdict(cfg).items()
+                  if k.startswith("real_") and k[len("real_"):] in names}
+        shared = {"fixed_camera_hw": cfg.fixed_camera_hw, "tactile_hw": cfg.tactile_hw, "fps": cfg.fps,
+                  "teaching": cfg.mode == "teaching", "robot_id": cfg.id or cfg.world_id,
+                  "calibration_dir": None if cfg.calibration_dir is None else str(cfg.calibration_dir)}
+        kwargs.update({k: v for k, v in shared.items() if k in names})
+        return real_backend.RealHandBackend(real_backend.RealBackendConfig(**kwargs))
+
+    def disconnect(self) -> None:
+        if self.backend is None:
+            return
+        try:
+            self.backend.disconnect()  # the backend's contract: torque off on hardware
+        finally:
+            sim_backend.detach_backend(self.config.world_id)
+            self.backend = None
+            self.world = None
+
+    # ------------------------------------------------------------------ observation
+    def _check_ready(self) -> None:
+        if not self.is_connected:
+            raise NotConnectedError(f"{self} is not connected; call connect() first")
+        if self.config.mode == "teaching" and self.world.teleop_type != KINESTHETIC_TELEOP:
+            got = self.world.teleop_type
+            raise RuntimeError(
+                f"gex_dextac in teaching mode needs the '{KINESTHETIC_TELEOP}' teleoperator on world_id="
+                f"{self.config.world_id!r} (the motors are backdrivable, only hand-by-hand teaching moves the "
+                f"hand), got {'no gex teleoperator' if got is None else repr(got)}; use --teleop.type="
+                f"{KINESTHETIC_TELEOP} with the same world_id, or --robot.mode=deployment"
+            )
+
+    def _make_safe(self) -> None:
+        """Torque off (teaching = backdrivable) before an error leaves the loop."""
+        try:
+            self.backend.set_teaching(True)
+        except Exception as err:  # the error being raised matters more
+            logger.error("could not switch %s to torque off: %s", self, err)
+
+    def get_observation(self) -> dict:
+        self._check_ready()
+        if self.config.mode == "teaching" and hasattr(self.backend, "start_frame"):
+            # sim: a new lerobot-record episode begins the next demonstration
+            self.backend.start_frame(self.world.extra.pop("episode_announced", None))
+        state = self.backend.read_state()
+        self.last_state = state  # the full HandState (marker clouds too) behind this observation
+        obs: dict = {}
+        q = np.asarray(state.joints_rad, dtype=np.float64)
+        if q.shape != (len(JOINT_KEYS),) or not np.all(np.isfinite(q)):
+            self._make_safe()
+            raise sim_backend.SensorFault(f"joint encoders returned {q!r}; expected {len(JOINT_KEYS)} finite angles")
+        self._last_joints = q
+        obs.update({k: float(v) for k, v in zip(JOINT_KEYS, q, strict=True)})
+        for f in FINGERS:
+            tip = state.fingertips.get(f)
+            problem = None
+            if tip is None:
+                problem = "no reading"
+            elif not tip.healthy:
+                problem = "reported unhealthy (lost markers or camera stopped)"
+            elif not (np.isfinite(tip.force_n) and np.all(np.isfinite(tip.cop_mm))):
+                problem = f"non-finite force/CoP ({tip.force_n}, {tip.cop_mm})"
+            else:
+                for s in STEREO_SIDES:
+                    img = tip.images.get(s)
+                    if img is None or tuple(img.shape) != self._camera_shapes[tactile_camera(f, s)]:
+                        problem = f"tactile image {s!r} missing or of shape {None if img is None else img.shape}"
+            if problem:
+                self._make_safe()
+                raise sim_backend.SensorFault(f"BioTip sensor on the {f} fingertip failed: {problem}")
+            obs[f"{f}.force_n"] = float(tip.force_n)
+            obs[f"{f}.cop_x_mm"] = float(tip.cop_mm[0])
+            obs[f"{f}.cop_y_mm"] = float(tip.cop_mm[1])
+            for s in STEREO_SIDES:
+                obs[tactile_camera(f, s)] = np.ascontiguousarray(tip.images[s], dtype=np.uint8)
+        if state.fixed_rgb is None or tuple(state.fixed_rgb.shape) != self._camera_shapes[FIXED_CAMERA]:
+            self._make_safe()
+            raise sim_backend.SensorFault(
+                f"fixed camera {FIXED_CAMERA!r} delivered {None if state.fixed_rgb is None else state.fixed_rgb.shape}, "
+                f"expected {self._camera_shapes[FIXED_CAMERA]}"
+            )
+        obs[FIXED_CAMERA] = np.ascontiguousarray(state.fixed_rgb, dtype=np.uint8)
+        return {k: obs[k] for k in self.observation_features}
+
+    # ------------------------------------------------------------------ action
+    def action_vector(self, action: dict) -> np.ndarray:
+        """Validate an action dict and return it as the 20-vector in ACTION_KEYS order."""
+        missing = [k for k in ACTION_KEYS if k not in action]
+        if missing:
+            raise ValueError(f"gex_dextac action is missing {missing}; expected keys {list(ACTION_KEYS)}")
+        vec = np.array([float(action[k]) for k in ACTION_KEYS], dtype=np.float64)
+        bad = [k for k, v in zip(ACTION_KEYS, vec, strict=True) if not np.isfinite(v)]
+        if bad:
+            raise ValueError(f"gex_dextac action has non-finite values for {bad}")
+        return vec
+
+    def clip_action(self, vec: np.ndarray, measured_joints: np.ndarray | None) -> np.ndarray:
+        """Joint limits, max joint step per frame from the measured joints, F_d in [0, max_force_n],
+        C_d within max_cop_mm of the dome axis."""
+        cfg = self.config
+        out = vec.copy()
+        q = np.clip(out[JOINT_SLICE], self._lower, self._upper)
+        if measured_joints is not None:
+            q = measured_joints + np.clip(q - measured_joints, -cfg.max_joint_step_rad, cfg.max_joint_step_rad)
+            q = np.clip(q, self._lower, self._upper)
+        out[JOINT_SLICE] = q
+        out[FORCE_SLICE] = np.clip(out[FORCE_SLICE], 0.0, cfg.max_force_n)
+        cop = out[COP_SLICE].reshape(len(FINGERS), 2)
+        radius = np.linalg.norm(cop, axis=1, keepdims=True)
+        scale = np.where(radius > cfg.max_cop_mm, cfg.max_cop_mm / np.maximum(radius, 1e-12), 1.0)
+        out[COP_SLICE] = (cop * scale).ravel()
+        return out
+
+    def send_action(self, action: dict) -> dict:
+        self._check_ready()
+        vec = self.action_vector(action)
+        if self.config.mode == "teaching":
+            # Backdrivable motors: nothing is commanded; the taught action is only validated and clipped.
+            sent = self.clip_action(vec, None)
+        else:
+            measured = self._last_joints
+            if measured is None:  # send_action without a get_observation first: measure now
+                measured = np.asarray(self.backend.read_joints(), dtype=np.float64)
+            sent = self.clip_action(vec, measured)
+            self._command(sent)
+            self._last_joints = None  # the hand moved: the next clip needs a fresh measurement
+        return {k: float(v) for k, v in zip(ACTION_KEYS, sent, strict=True)}
+
+    def _command(self, sent: np.ndarray) -> None:
+        """The tactile controller turns (q_d, F_d, C_d) and the measured force/CoP into joint targets."""
+        if self._controller is None:
+            from lerobot_dextac.controller.tactile_controller import TactileController
+
+            self._controller = TactileController(self.config.controller)
+        state = self.last_state
+        if state is None:  # no observation yet: the controller falls back to position control
+            force = cop = None
+            q_t = np.asarray(self.backend.read_joints(), dtype=np.float64)
+        else:
+            force = np.array([state.fingertips[f].force_n for f in FINGERS])
+            cop = np.stack([state.fingertips[f].cop_mm for f in FINGERS])
+            q_t = np.asarray(state.joints_rad, dtype=np.float64)
+        step = self._controller.step(q_t, sent, force, cop)
+        self.last_controller_step = step
+        self.backend.command_joints(step.q_target)
+        self.last_state = None  # the hand moved: the next command needs a fresh reading

@@ -1,0 +1,1 @@
+"""Console scripts of the DexTac plugin (see pyproject.toml [project.scripts])."""

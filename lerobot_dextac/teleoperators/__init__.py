@@ -1,0 +1,1 @@
+"""Teleoperators of the DexTac plugin."""

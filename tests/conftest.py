@@ -1,0 +1,6 @@
+"""Test-wide settings: headless MuJoCo rendering and no network, before anything imports MuJoCo or the Hub."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")

@@ -1,0 +1,168 @@
+"""Dataset schema, demos writer, integrity checks, sample filter, dataset card, bad dataset roots."""
+
+from __future__ import annotations
+
+import json
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+import lerobot_dextac  # noqa: F401
+from lerobot_dextac.datasets import integrity, sample_filter, schema
+from lerobot_dextac.features import ACTION_KEYS, CAMERAS, FINGERS, STATE_KEYS, marker_cloud_key
+from lerobot_dextac.robots.gex_dextac import sim_backend
+
+HW = (48, 64)  # tactile dots are sub-pixel below about 40x50: contact would not show
+FRAMES = 24
+
+
+@pytest.fixture(scope="module")
+def demo_root(tmp_path_factory):
+    """Two short demonstrations starting grasped (contact from the first frame)."""
+    from lerobot_dextac.scripts.demos import record_size
+
+    root = tmp_path_factory.mktemp("demos") / "dextac_30ml"
+    summary = record_size(30, 2, root, "local/dextac_30ml", start="grasped", image_hw=HW, seed=3, max_frames=FRAMES)
+    assert summary["frames"] == 2 * FRAMES
+    return root
+
+
+def test_schema_matches_what_lerobot_record_builds():
+    from lerobot.datasets import aggregate_pipeline_dataset_features, create_initial_features
+    from lerobot.processor import make_default_processors
+    from lerobot.utils.feature_utils import combine_feature_dicts
+
+    from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
+    from lerobot_dextac.robots.gex_dextac.gex_dextac import GexDextac
+
+    robot = GexDextac(GexDextacConfig(fixed_camera_hw=HW, tactile_hw=HW))
+    t, _, o = make_default_processors()
+    recorded = combine_feature_dicts(  # the same calls as lerobot_record.record()
+        aggregate_pipeline_dataset_features(pipeline=t, initial_features=create_initial_features(
+            action=robot.action_features), use_videos=True),
+        aggregate_pipeline_dataset_features(pipeline=o, initial_features=create_initial_features(
+            observation=robot.observation_features), use_videos=True),
+    )
+    ours = schema.dataset_features(HW, HW, use_videos=True, markers=False)
+    assert schema.schema_differences(recorded, ours) == []
+    with_markers = schema.dataset_features(HW, HW, use_videos=True, markers=True)
+    assert set(with_markers) - set(ours) == {marker_cloud_key(f) for f in FINGERS}
+    assert with_markers[marker_cloud_key("thumb")]["shape"] == (415, 3)
+    assert ours["observation.state"]["names"] == list(STATE_KEYS) and ours["action"]["names"] == list(ACTION_KEYS)
+    assert {f"observation.images.{c}" for c in CAMERAS} <= set(ours)
+
+
+def test_demos_load_and_pass_integrity(demo_root):
+    from lerobot.datasets import LeRobotDataset
+
+    ds = LeRobotDataset("local/dextac_30ml", root=demo_root)
+    assert ds.meta.total_episodes == 2 and len(ds) == 2 * FRAMES and ds.fps == 30
+    item = ds[FRAMES + 3]
+    assert item["observation.images.thumb_tactile_left"].shape == (3, *HW)
+    assert item[marker_cloud_key("index")].shape == (415, 3)
+    rep = integrity.check_dataset(demo_root, "local/dextac_30ml")
+    assert rep.ok, rep.failures
+    assert rep.contact_frames_checked > 0 and rep.max_force_err_n < integrity.FORCE_TOL_N
+    log = schema.read_episode_log(demo_root)
+    assert [e["seed"] for e in log] == [3, 4] and all(e["frames"] == FRAMES for e in log)
+    assert sim_backend.registered_worlds() == {} or all(not k.startswith("demos-") for k in sim_backend.registered_worlds())
+
+
+def test_integrity_detects_bad_data(demo_root):
+    from lerobot.datasets import LeRobotDataset
+
+    ds = LeRobotDataset("local/dextac_30ml", root=demo_root)
+    tab = ds.hf_dataset.select_columns(["observation.state"] + [marker_cloud_key(f) for f in FINGERS]).with_format("numpy")
+    state = np.asarray(tab["observation.state"][:FRAMES]).copy()
+    clouds = {f: np.asarray(tab[marker_cloud_key(f)][:FRAMES]) for f in FINGERS}
+    names = list(STATE_KEYS)
+    assert integrity.force_cop_errors(state, names, clouds)["force_n"].max() < integrity.FORCE_TOL_N
+    state[5, names.index("thumb.force_n")] += 0.2
+    state[7, names.index("middle.cop_y_mm")] -= 1.0
+    errs = integrity.force_cop_errors(state, names, clouds)
+    assert errs["force_n"][5, 0] == pytest.approx(0.2, abs=1e-4) and errs["cop_mm"][7, 2] == pytest.approx(1.0, abs=1e-4)
+    rep = integrity.check_dataset(demo_root, "local/dextac_30ml", expected_frames={0: FRAMES + 1, 1: FRAMES})
+    assert any("recording log says" in f for f in rep.failures)
+
+
+def test_card_lists_features_with_units(demo_root):
+    text = (demo_root / "README.md").read_text()
+    assert "task_categories:" in text and "LeRobot" in text
+    for needle in ("`observation.state`", "`thumb.force_n` | N", "`joint1.pos` | rad", "`index.cop_x_mm` | mm",
+                   "`observation.tactile.middle_markers_mm`", "observation.images.index_tactile_right", "Sensor frame".lower()):
+        assert needle.lower() in text.lower(), needle
+
+
+def test_sample_filter_keeps_frames_with_half_degree_change(demo_root, tmp_path):
+    from lerobot.datasets import LeRobotDataset
+
+    src = LeRobotDataset("local/dextac_30ml", root=demo_root)
+    tab = src.hf_dataset.select_columns(["observation.state", "action", "episode_index"]).with_format("numpy")
+    st, ac = np.asarray(tab["observation.state"]), np.asarray(tab["action"])
+    expected = np.degrees(np.abs(ac[:, :11] - st[:, :11]).max(axis=1)) >= 0.5
+    assert 0 < expected.sum() < len(expected), "the fixture should have both kinds of frames"
+    assert np.array_equal(sample_filter.keep_mask(src), expected)
+    summary = sample_filter.filter_dataset(demo_root, tmp_path / "filtered", 0.5, "local/dextac_30ml")
+    assert summary["kept_frames"] == int(expected.sum())
+    out = LeRobotDataset("local/f", root=tmp_path / "filtered")
+    assert len(out) == int(expected.sum())
+    rep = integrity.check_dataset(tmp_path / "filtered", "local/f")
+    assert not [f for f in rep.failures if "force/CoP" in f or "timestamps" in f or "rows" in f], rep.failures
+    assert "0.5 deg" in (tmp_path / "filtered" / "README.md").read_text()
+    with pytest.raises(FileExistsError):
+        sample_filter.filter_dataset(demo_root, tmp_path / "filtered")
+
+
+def test_root_with_other_schema_is_refused_and_left_intact(demo_root):
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_dextac.scripts.demos import record_size
+
+    before = json.loads((demo_root / "meta" / "info.json").read_text())
+    with pytest.raises(schema.SchemaMismatch, match="different schema"):
+        record_size(30, 1, demo_root, "local/dextac_30ml", image_hw=(16, 16), max_frames=3, resume=True)
+    with pytest.raises(FileExistsError, match="--resume"):
+        record_size(30, 1, demo_root, "local/dextac_30ml", image_hw=HW, max_frames=3)
+    assert json.loads((demo_root / "meta" / "info.json").read_text()) == before
+    assert LeRobotDataset("local/dextac_30ml", root=demo_root).meta.total_episodes == 2
+
+
+def test_check_root_on_foreign_folder(tmp_path):
+    (tmp_path / "x.txt").write_text("not a dataset")
+    with pytest.raises(FileExistsError, match="not a LeRobot dataset"):
+        schema.check_root(tmp_path, schema.dataset_features(HW, HW))
+    assert (tmp_path / "x.txt").read_text() == "not a dataset"
+
+
+def test_sensor_failure_mid_episode_keeps_saved_episodes(tmp_path, monkeypatch):
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_dextac.scripts.demos import record_size
+
+    real_step = sim_backend.SimHandBackend.teach_step
+
+    def failing_step(self, hold_frames=None):
+        real_step(self, hold_frames)
+        if self.demo_index == 1 and self.sim.n_steps == 4:
+            self.inject_sensor_fault("thumb", "camera unplugged")
+
+    monkeypatch.setattr(sim_backend.SimHandBackend, "teach_step", failing_step)
+    root = tmp_path / "ds"
+    with pytest.raises(sim_backend.SensorFault, match="thumb fingertip"):
+        record_size(30, 3, root, "local/f", image_hw=HW, max_frames=6)
+    ds = LeRobotDataset("local/f", root=root)
+    assert ds.meta.total_episodes == 1 and len(ds) == 6
+    assert ds[5]["observation.state"].shape == (20,)
+    assert not [k for k in sim_backend.registered_worlds() if k.startswith("demos-")], "world left registered"
+
+
+def test_tactile_parameters_are_stored_with_the_dataset(demo_root):
+    from lerobot_dextac.tactile import biotip
+
+    meta = schema.read_biotip_meta(demo_root)
+    assert meta["force_gain_n_per_mm"] == biotip.FORCE_GAIN_N_PER_MM
+    assert set(meta["reference_markers_mm"]) == set(FINGERS)
+    assert meta["reference_markers_mm"]["thumb"].shape == (415, 3)

@@ -1,0 +1,230 @@
+"""Console scripts: lerobot-dextac-demos / -filter / -viz, rerun logging of --display_data, and (slow) the
+real lerobot-record CLI for two short episodes."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+import lerobot_dextac  # noqa: F401
+from lerobot_dextac.features import CAMERAS, FINGERS, STATE_KEYS
+
+HW = (48, 64)
+BIN = Path(sys.executable).parent
+
+
+@pytest.fixture(scope="module")
+def cli_demos(tmp_path_factory):
+    from lerobot_dextac.scripts import demos
+
+    root = tmp_path_factory.mktemp("cli")
+    assert demos.main(["--sizes", "20", "60", "--episodes", "1", "--root", str(root), "--image-hw", *map(str, HW),
+                       "--start", "grasped", "--max-frames", "12"]) == 0
+    return root
+
+
+def test_demos_cli_writes_one_dataset_per_size(cli_demos):
+    from lerobot.datasets import LeRobotDataset
+
+    for size in (20, 60):
+        ds = LeRobotDataset(f"local/dextac_{size}ml", root=cli_demos / f"dextac_{size}ml")
+        assert ds.meta.total_episodes == 1 and len(ds) == 12
+        assert ds.meta.robot_type == "gex_dextac"
+        assert ds[0]["task"] == f"Grasp the {size} mL syringe and push its plunger to the stop"
+        assert (cli_demos / f"dextac_{size}ml" / "README.md").is_file()
+
+
+def test_demos_cli_rejects_bad_sizes(tmp_path):
+    from lerobot_dextac.scripts import demos
+
+    with pytest.raises(SystemExit, match="allowed"):
+        demos.main(["--sizes", "25", "--root", str(tmp_path)])
+    assert not any(tmp_path.iterdir())
+
+
+def test_filter_cli(cli_demos, tmp_path, capsys):
+    from lerobot_dextac.scripts import filter_dataset
+
+    assert filter_dataset.main(["--src", str(cli_demos / "dextac_20ml"), "--dst", str(tmp_path / "f"),
+                                "--threshold-deg", "0"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["kept_frames"] == out["src_frames"] == 12
+
+
+def test_viz_writes_rrd_with_markers_cop_force_images(cli_demos, tmp_path):
+    from lerobot_dextac.scripts import viz
+
+    rrd = tmp_path / "ep0.rrd"
+    out = viz.log_episode(cli_demos / "dextac_60ml", 0, save=str(rrd))
+    assert out == {"frames_logged": 12, "markers": True, "cameras": 7, "save": str(rrd)}
+    assert rrd.read_bytes()[:4] == b"RRF2"
+    cli = shutil.which("rerun", path=str(BIN)) or shutil.which("rerun")
+    if cli is None:
+        pytest.skip("rerun CLI not found to inspect the .rrd")
+    text = subprocess.run([cli, "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "RERUN_ANALYTICS": "0"}).stdout
+    for entity in ("/thumb/markers", "/index/cop", "force/middle", "images/thumb_tactile_left", "images/fixed_rgb"):
+        assert entity in text, entity
+
+
+def test_displacement_colours():
+    from lerobot_dextac.scripts.viz import displacement_colors
+
+    c = displacement_colors(np.array([0.0, 0.5, 5.0, np.nan]))
+    assert c.dtype == np.uint8 and tuple(c[0]) == (0, 60, 255) and tuple(c[2]) == (255, 60, 0)
+    assert tuple(c[3]) == (128, 128, 128)
+
+
+def test_display_data_logs_tactile_images_and_force(tmp_path):
+    """What --display_data does with our observation: LeRobot's own rerun logger, into a file sink."""
+    import rerun as rr
+    from lerobot.utils.rerun_visualization import log_rerun_data
+
+    from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
+    from lerobot_dextac.robots.gex_dextac.gex_dextac import GexDextac
+    from lerobot_dextac.teleoperators.gex_kinesthetic.config_gex_kinesthetic import GexKinestheticConfig
+    from lerobot_dextac.teleoperators.gex_kinesthetic.gex_kinesthetic import GexKinesthetic
+
+    robot = GexDextac(GexDextacConfig(world_id="t-display", fixed_camera_hw=HW, tactile_hw=HW, start="grasped"))
+    teleop = GexKinesthetic(GexKinestheticConfig(world_id="t-display"))
+    teleop.connect()
+    robot.connect()
+    rrd = tmp_path / "display.rrd"
+    try:
+        rr.init("display_test")
+        rr.save(str(rrd))
+        log_rerun_data.blueprint = None
+        for _ in range(3):
+            obs = robot.get_observation()
+            act = teleop.get_action()
+            robot.send_action(act)
+            log_rerun_data(observation=obs, action=act)
+        rr.disconnect()
+    finally:
+        robot.disconnect()
+        teleop.disconnect()
+    cli = shutil.which("rerun", path=str(BIN)) or shutil.which("rerun")
+    if cli is None:
+        pytest.skip("rerun CLI not found to inspect the .rrd")
+    text = subprocess.run([cli, "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "RERUN_ANALYTICS": "0"}).stdout
+    for entity in ("observation.thumb_tactile_left", "observation.thumb.force_n", "observation.index.cop_x_mm",
+                   "action.middle.force_n"):
+        assert entity in text, entity
+
+
+@pytest.mark.slow
+def test_lerobot_record_cli_two_episodes(tmp_path):
+    """The real lerobot-record CLI (plugin discovery, 30 Hz loop, video encoding) for 2 short episodes."""
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_dextac.sim.world import OPEN_HAND_Q
+
+    exe = shutil.which("lerobot-record", path=str(BIN))
+    assert exe, "lerobot-record not installed next to this python"
+    root = tmp_path / "rec"
+    cmd = [exe, "--robot.type=gex_dextac", "--teleop.type=gex_kinesthetic", "--dataset.repo_id=local/dextac_30ml",
+           f"--dataset.root={root}", "--dataset.num_episodes=2", "--dataset.single_task=Inject the 30 mL syringe",
+           "--dataset.push_to_hub=false", "--dataset.episode_time_s=1.5", "--dataset.reset_time_s=0",
+           "--play_sounds=false", f"--robot.fixed_camera_hw=[{HW[0]},{HW[1]}]", f"--robot.tactile_hw=[{HW[0]},{HW[1]}]"]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env={**os.environ, "MUJOCO_GL": "egl"})
+    elapsed = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ds = LeRobotDataset("local/dextac_30ml", root=root)
+    assert ds.meta.total_episodes == 2, elapsed
+    feats = ds.meta.features
+    assert feats["observation.state"]["names"] == list(STATE_KEYS)
+    assert {f"observation.images.{c}" for c in CAMERAS} <= set(feats)
+    assert all(feats[f"observation.images.{c}"]["dtype"] == "video" for c in CAMERAS)
+    tab = ds.hf_dataset.select_columns(["episode_index", "frame_index", "timestamp", "observation.state"]).with_format("numpy")
+    ep, ts, st = (np.asarray(tab[c]) for c in ("episode_index", "timestamp", "observation.state"))
+    for e in (0, 1):
+        rows = np.flatnonzero(ep == e)
+        assert len(rows) >= 15, f"episode {e}: only {len(rows)} frames in 1.5 s"
+        assert np.allclose(ts[rows], np.arange(len(rows)) / 30, atol=1e-4)
+        # Each episode is its own demonstration: it starts from the open hand (the teleoperator started the
+        # next seed when lerobot-record paused to save episode 0).
+        assert np.allclose(st[rows[0], :11], OPEN_HAND_Q, atol=1e-3), st[rows[0], :11]
+    item = ds[int(np.flatnonzero(ep == 1)[-1])]
+    assert item["observation.images.middle_tactile_right"].shape == (3, *HW)
+    assert np.isfinite(item["action"].numpy()).all()
+    for f in FINGERS:
+        assert f"{f}.force_n" in feats["action"]["names"]
+
+
+def test_record_in_process_sensor_failure_keeps_saved_episode(tmp_path, monkeypatch):
+    """lerobot-record's own record(): a BioTip failing in episode 2 raises a clear error; episode 1 stays
+    saved and loadable, and the hand is left torque-off and disconnected."""
+    from lerobot.configs.dataset import DatasetRecordConfig
+    from lerobot.datasets import LeRobotDataset
+    from lerobot.scripts.lerobot_record import RecordConfig, record
+
+    from lerobot_dextac.robots.gex_dextac import sim_backend
+    from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
+    from lerobot_dextac.teleoperators.gex_kinesthetic.config_gex_kinesthetic import GexKinestheticConfig
+
+    seen = {}
+    real_step = sim_backend.SimHandBackend.teach_step
+
+    def failing_step(self, hold_frames=None):
+        real_step(self, hold_frames)
+        seen["backend"] = self
+        if self.demo_index == 1 and self.sim.n_steps == 3:
+            self.inject_sensor_fault("middle", "camera unplugged")
+
+    monkeypatch.setattr(sim_backend.SimHandBackend, "teach_step", failing_step)
+    cfg = RecordConfig(
+        robot=GexDextacConfig(world_id="t-record-fault", fixed_camera_hw=(24, 32), tactile_hw=(24, 32)),
+        teleop=GexKinestheticConfig(world_id="t-record-fault"),
+        dataset=DatasetRecordConfig(repo_id="local/fault", root=str(tmp_path / "rec"), single_task="x",
+                                    episode_time_s=0.4, reset_time_s=0, num_episodes=3, push_to_hub=False,
+                                    video=False, no_stamp=True),
+        play_sounds=False,
+    )
+    with pytest.raises(sim_backend.SensorFault, match="middle fingertip"):
+        record(cfg)
+    ds = LeRobotDataset("local/fault", root=tmp_path / "rec")
+    assert ds.meta.total_episodes == 1 and len(ds) > 0
+    assert ds[len(ds) - 1]["observation.state"].shape == (20,)
+    assert seen["backend"].sim is None, "robot disconnected"
+    assert "t-record-fault" not in sim_backend.registered_worlds()
+
+
+def test_record_into_root_with_other_schema_is_refused(cli_demos):
+    """lerobot-record's record() on a root that holds a dataset of another schema: a clear error, and
+    the saved episodes stay loadable (LeRobot's own checks; new root -> FileExistsError, resume -> schema)."""
+    from lerobot.configs.dataset import DatasetRecordConfig
+    from lerobot.datasets import LeRobotDataset
+    from lerobot.scripts.lerobot_record import RecordConfig, record
+
+    from lerobot_dextac.robots.gex_dextac import sim_backend
+    from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
+    from lerobot_dextac.teleoperators.gex_kinesthetic.config_gex_kinesthetic import GexKinestheticConfig
+
+    root = cli_demos / "dextac_20ml"
+    before = {p.relative_to(root): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+    for resume, err in ((False, FileExistsError), (True, ValueError)):
+        cfg = RecordConfig(
+            robot=GexDextacConfig(world_id="t-schema", fixed_camera_hw=(24, 32), tactile_hw=(24, 32)),
+            teleop=GexKinestheticConfig(world_id="t-schema"),
+            dataset=DatasetRecordConfig(repo_id="local/dextac_20ml", root=str(root), single_task="x", episode_time_s=0.3,
+                                        reset_time_s=0, num_episodes=1, push_to_hub=False, video=False, no_stamp=True),
+            play_sounds=False, resume=resume,
+        )
+        with pytest.raises(err):
+            record(cfg)
+    after = {p.relative_to(root): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+    assert after == before, "the existing dataset must not be modified"
+    assert LeRobotDataset("local/dextac_20ml", root=root).meta.total_episodes == 1
+    assert "t-schema" not in sim_backend.registered_worlds()

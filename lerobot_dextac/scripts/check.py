@@ -43,16 +43,11 @@ def _check_one(size_ml: int, seed: int, offset_m: float) -> dict:
 
 
 def _table(results: list[dict], sizes: list[int]) -> str:
-    lines = [f"{'mode':<22}" + "".join(f"{f'{s} mL F/P/S':>16}" for s in sizes) + f"{'success %':>12}"]
-    for key, name in MODES.items():
-        row, succ, total = f"({key}) {name:<18}", 0, 0
-        for s in sizes:
-            c = Counter(r[key]["outcome"] for r in results if r["size_ml"] == s)
-            row += f"{c['failure']:>8}/{c['partial']}/{c['success']}".rjust(16)
-            succ += c["success"]
-            total += sum(c.values())
-        lines.append(row + f"{100.0 * succ / max(total, 1):>11.1f}")
-    return "\n".join(lines)
+    from lerobot_dextac.scripts.tables import fps_table
+
+    rows = [(f"({key}) {name}", {s: Counter(r[key]["outcome"] for r in results if r["size_ml"] == s) for s in sizes})
+            for key, name in MODES.items()]
+    return fps_table(rows, sizes)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,9 +22,9 @@ RAIL_DAMPING_NS_PER_M = 2.0
 RAIL_RANGE_M = 0.04
 SYRINGE_FRICTION = 0.5  # polypropylene against the gel pad's silicone sheath (pad friction wins, see MJCF)
 # The thumb rest is a smooth moulded disc: against the sheath it is slippery, and its friction wins over
-# the pad's (higher geom priority). A push that leans more than atan(0.3) = 17 degrees off the disc's
-# normal slides the thumb across the disc towards its rim.
-THUMB_REST_FRICTION = 0.3
+# the pad's (higher geom priority). A push that leans more than atan(0.42) = 23 degrees off the local
+# surface normal slides the thumb across the domed rest towards its rim.
+THUMB_REST_FRICTION = 0.42
 SYRINGE_RGBA = (0.92, 0.94, 0.97, 0.55)
 PLUNGER_RGBA = (0.55, 0.75, 0.95, 1.0)
 # Joint friction is a soft constraint in MuJoCo: with the default impedance a light plunger pushed

@@ -7,7 +7,7 @@ thumb rest face starts at z = -rest_gap_m and travels +z by ``stroke_m`` to its 
 Figures chosen and why:
 - barrel radii follow common 20/30/60 mL syringes (inner diameter 19.1, 21.7, 26.7, 29.0 mm for
   20/30/50/60 mL) with a 1.4 mm wall;
-- the thumb rest is a shallow dome (3 mm high, radius 6 to 9 mm growing with size); the smaller rest
+- the thumb rest is a shallow dome (3 mm high, radius 6, 6.5, 9.5, 11 mm for 20/30/50/60 mL); the smaller rest
   is what makes small syringes harder (the paper's 30 mL column): an off-centre thumb reaches the rim
   sooner, and the dome's tilting normal is what the thumb's CoP senses;
 - the plunger stroke is a part fill (26-32 mm): the GX11's thumb can travel about 35 mm along the
@@ -57,8 +57,8 @@ class SyringeSpec:
 SYRINGES: dict[int, SyringeSpec] = {
     20: SyringeSpec(20, 0.00955, 0.0014, 0.042, 0.031, 0.013, 0.002, 0.0060, 0.003, 0.0035, 0.046, 0.026, 1.6, 20.0, 0.012, 0.006),
     30: SyringeSpec(30, 0.01085, 0.0014, 0.044, 0.033, 0.014, 0.002, 0.0065, 0.003, 0.0035, 0.047, 0.028, 1.8, 25.0, 0.015, 0.007),
-    50: SyringeSpec(50, 0.01335, 0.0014, 0.046, 0.036, 0.016, 0.002, 0.0080, 0.003, 0.0040, 0.048, 0.030, 2.0, 30.0, 0.022, 0.009),
-    60: SyringeSpec(60, 0.01450, 0.0014, 0.048, 0.038, 0.017, 0.002, 0.0090, 0.003, 0.0040, 0.049, 0.032, 2.2, 35.0, 0.026, 0.010),
+    50: SyringeSpec(50, 0.01335, 0.0014, 0.046, 0.036, 0.016, 0.002, 0.0095, 0.003, 0.0040, 0.048, 0.030, 2.0, 30.0, 0.022, 0.009),
+    60: SyringeSpec(60, 0.01450, 0.0014, 0.048, 0.038, 0.017, 0.002, 0.0110, 0.003, 0.0040, 0.049, 0.032, 2.2, 35.0, 0.026, 0.010),
 }
 SIZES_ML: tuple[int, ...] = tuple(SYRINGES)
 
@@ -70,9 +70,10 @@ def syringe_spec(size_ml: int) -> SyringeSpec:
         raise ValueError(f"unknown syringe size {size_ml!r} mL; allowed sizes: {list(SIZES_ML)}") from None
 
 
-# Nominal pose of the syringe frame in the hand base frame: the axis tilts 30 degrees down from the
-# fingers' direction (+y) so that the thumb and the flexed index/middle fingers face each other along it.
-AXIS_TILT_RAD = np.radians(30.0)
+# Nominal pose of the syringe frame in the hand base frame: the axis tilts 25 degrees down from the
+# fingers' direction (+y) so that the thumb and the flexed index/middle fingers face each other along it
+# (the thumb's axis then leans 15-21 degrees off the plunger axis while it pushes).
+AXIS_TILT_RAD = np.radians(25.0)
 NOMINAL_AXIS = np.array([0.0, np.cos(AXIS_TILT_RAD), -np.sin(AXIS_TILT_RAD)])
 NOMINAL_REST_FACE = np.array([0.0, 0.080, 0.080])  # thumb rest face centre at the start, m
 

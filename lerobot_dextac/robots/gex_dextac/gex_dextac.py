@@ -23,6 +23,7 @@ from functools import cached_property
 
 import numpy as np
 from lerobot.robots.robot import Robot
+from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnectedError
 
 from lerobot_dextac.features import (
     ACTION_KEYS,
@@ -43,10 +44,6 @@ from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
 logger = logging.getLogger(__name__)
 
 KINESTHETIC_TELEOP = "gex_kinesthetic"
-
-
-class NotConnectedError(RuntimeError):
-    pass
 
 
 class GexDextac(Robot):
@@ -106,7 +103,7 @@ class GexDextac(Robot):
 
     def connect(self, calibrate: bool = True) -> None:
         if self.is_connected:
-            raise RuntimeError(f"{self} is already connected")
+            raise DeviceAlreadyConnectedError(f"{self} is already connected")
         backend = self._make_backend()
         backend.connect()
         try:
@@ -165,7 +162,7 @@ class GexDextac(Robot):
     # ------------------------------------------------------------------ observation
     def _check_ready(self) -> None:
         if not self.is_connected:
-            raise NotConnectedError(f"{self} is not connected; call connect() first")
+            raise DeviceNotConnectedError(f"{self} is not connected; call connect() first")
         if self.config.mode == "teaching" and self.world.teleop_type != KINESTHETIC_TELEOP:
             got = self.world.teleop_type
             raise RuntimeError(

@@ -1,0 +1,208 @@
+"""``--env.type=dextac_syringe``: the DexTac injection task as a LeRobot eval env.
+
+Importing this module only registers the draccus EnvConfig subclass and the gymnasium id (both cheap:
+no MuJoCo, Pinocchio or renderer); :mod:`lerobot_dextac.envs.dextac_syringe_env` loads when an env is
+built. The gym id is registered here, at import, because async forkserver workers unpickle this config
+and then call ``gym.make`` on it.
+
+Observation = the recorded datasets' contract (:mod:`lerobot_dextac.features`): ``agent_pos`` (20,)
+float32 in STATE_KEYS order → ``observation.state``; ``pixels`` = {cam: HxWx3 uint8} for cam in CAMERAS
+→ ``observation.images.<cam>``. Action = the policy's 20-vector in ACTION_KEYS order; the tactile
+controller runs inside ``step``.
+
+Per-episode outcomes: ``eval_info.json`` keeps only ``is_success``, so partial vs failure would be lost.
+Each finished episode therefore appends one JSON line to ``<outcome_dir>/episodes_<pid>_<n>.jsonl``
+(see :func:`resolve_outcome_dir` for where that is); ``lerobot-dextac-report`` reads them.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+from gymnasium.envs.registration import registry as gym_registry
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
+
+from lerobot_dextac.controller.config_tactile_controller import CONTROLLER_MODES  # light: no Pinocchio
+from lerobot_dextac.features import ACTION_KEYS, CAMERAS, DEFAULT_IMAGE_HW, FIXED_CAMERA, FPS, STATE_KEYS
+from lerobot_dextac.sim.syringe import SIZES_ML  # light: numpy only
+
+logger = logging.getLogger(__name__)
+
+ENV_TYPE = "dextac_syringe"
+GYM_PACKAGE = "gym_dextac"
+GYM_TASK = "DextacSyringe-v0"
+GYM_ID = f"{GYM_PACKAGE}/{GYM_TASK}"
+ENTRY_POINT = "lerobot_dextac.envs.dextac_syringe_env:DextacSyringeEnv"
+# = lerobot_dextac.sim.world.START_MODES (a test checks it); copied because sim.world imports MuJoCo.
+START_MODES: tuple[str, ...] = ("open", "grasped")
+OUTCOME_DIR_ENV = "DEXTAC_OUTCOME_DIR"  # env var: where episodes write their outcome records
+OUTCOME_SUBDIR = "dextac_outcomes"  # default: this folder inside lerobot-eval's --output_dir
+
+if GYM_ID not in gym_registry:
+    gym.register(id=GYM_ID, entry_point=ENTRY_POINT)
+
+
+def _check_hw(name: str, h: int, w: int) -> None:
+    if not all(isinstance(v, int) and 8 <= v <= 2048 for v in (h, w)):
+        raise ValueError(f"{name} must be integers in [8, 2048] (pixels), got height={h!r}, width={w!r}")
+
+
+def _discover_eval_output_dir() -> Path | None:
+    """lerobot-eval's ``--output_dir``, read from the ``cfg`` of ``eval_main`` up the call stack (it calls
+    ``make_env`` -> ``create_envs``). LeRobot gives envs no other way to know it; None elsewhere."""
+    frame = sys._getframe(1)
+    while frame is not None:
+        if frame.f_code.co_name == "eval_main" and "lerobot_eval" in frame.f_code.co_filename:
+            out = getattr(frame.f_locals.get("cfg"), "output_dir", None)
+            return Path(out) if out else None
+        frame = frame.f_back
+    return None
+
+
+def resolve_outcome_dir(explicit: str | None) -> str | None:
+    """Where episode outcome records go: ``--env.outcome_dir``, else $DEXTAC_OUTCOME_DIR, else
+    ``<lerobot-eval output_dir>/dextac_outcomes``, else nowhere (None; info still carries the outcome)."""
+    if explicit:
+        return str(explicit)
+    if os.environ.get(OUTCOME_DIR_ENV):
+        return os.environ[OUTCOME_DIR_ENV]
+    out = _discover_eval_output_dir()
+    return str(out / OUTCOME_SUBDIR) if out is not None else None
+
+
+@EnvConfig.register_subclass(ENV_TYPE)
+@dataclass
+class DextacSyringeEnvConfig(EnvConfig):
+    """Simulated GX11 + BioTip injection task (MuJoCo) with the tactile controller inside ``step``."""
+
+    task: str | None = GYM_TASK
+    fps: int = FPS  # control rate, Hz (one env step = one 30 Hz control step)
+    # Syringe size(s), mL: one int, or a list (``--env.syringe_ml=[30,50]``) giving one eval task per size.
+    syringe_ml: int | list[int] = 30
+    # Tactile controller mode inside step: "position" (joint targets only), "force" (eq. 9), "force_cop"
+    # (eqs. 9 + 10, the paper's DexTac).
+    controller: str = "force_cop"
+    # "open": open hand, syringe free in its holder (Experiment A); "grasped": start holding it (Experiment B).
+    start: str = "open"
+    # Image sizes, pixels: the fixed camera and each of the six tactile images.
+    observation_height: int = DEFAULT_IMAGE_HW[0]
+    observation_width: int = DEFAULT_IMAGE_HW[1]
+    tactile_height: int = DEFAULT_IMAGE_HW[0]
+    tactile_width: int = DEFAULT_IMAGE_HW[1]
+    # Syringe-pose seed of the first reset when reset() is given no seed (lerobot-eval passes its own
+    # seeds, --seed, default 1000, +1 per episode); later unseeded resets count up from it.
+    seed: int = 0
+    episode_length_s: float = 15.0  # the paper's time limit; the episode ends earlier once decided
+    # Folder for per-episode outcome records (JSON lines); None = $DEXTAC_OUTCOME_DIR or
+    # <lerobot-eval --output_dir>/dextac_outcomes.
+    outcome_dir: str | None = None
+    render_mode: str = "rgb_array"
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        sizes = self.syringe_sizes
+        bad = [s for s in sizes if s not in SIZES_ML]
+        if bad or not sizes:
+            raise ValueError(f"unknown syringe size(s) {bad or sizes!r} mL; allowed: {list(SIZES_ML)}")
+        if len(set(sizes)) != len(sizes):
+            raise ValueError(f"syringe_ml lists a size twice: {sizes!r}")
+        if self.controller not in CONTROLLER_MODES:
+            raise ValueError(f"unknown controller mode {self.controller!r}; allowed: {list(CONTROLLER_MODES)}")
+        if self.start not in START_MODES:
+            raise ValueError(f"unknown start {self.start!r}; allowed: {list(START_MODES)}")
+        _check_hw("observation_height/width", self.observation_height, self.observation_width)
+        _check_hw("tactile_height/width", self.tactile_height, self.tactile_width)
+        if not 1.0 / self.fps <= self.episode_length_s <= 600.0:
+            raise ValueError(f"episode_length_s must be in [1/fps, 600] s, got {self.episode_length_s!r}")
+        if self.fps != FPS:
+            raise ValueError(f"fps must be {FPS} (the simulator's control rate), got {self.fps!r}")
+        if self.render_mode != "rgb_array":
+            raise ValueError(f"render_mode must be 'rgb_array', got {self.render_mode!r}")
+        # Env features keyed as the env emits them, mapped to the dataset keys (as LeRobot's aloha env).
+        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_KEYS),)),
+                         "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(STATE_KEYS),))}
+        self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE}
+        for cam in CAMERAS:
+            self.features[f"pixels/{cam}"] = PolicyFeature(type=FeatureType.VISUAL, shape=(*self.camera_hw(cam), 3))
+            self.features_map[f"pixels/{cam}"] = f"{OBS_IMAGES}.{cam}"
+
+    @property
+    def syringe_sizes(self) -> list[int]:
+        return [self.syringe_ml] if isinstance(self.syringe_ml, int) else list(self.syringe_ml)
+
+    def camera_hw(self, cam: str) -> tuple[int, int]:
+        if cam == FIXED_CAMERA:
+            return (self.observation_height, self.observation_width)
+        return (self.tactile_height, self.tactile_width)
+
+    @property
+    def max_episode_steps(self) -> int:
+        return int(round(self.episode_length_s * self.fps))
+
+    def env_kwargs(self, syringe_ml: int, outcome_dir: str | None = None) -> dict:
+        """Keyword arguments of :class:`~lerobot_dextac.envs.dextac_syringe_env.DextacSyringeEnv` for one size."""
+        return {
+            "syringe_ml": int(syringe_ml),
+            "controller": self.controller,
+            "start": self.start,
+            "fixed_camera_hw": (self.observation_height, self.observation_width),
+            "tactile_hw": (self.tactile_height, self.tactile_width),
+            "seed": self.seed,
+            "max_episode_steps": self.max_episode_steps,
+            "outcome_dir": outcome_dir,
+            "render_mode": self.render_mode,
+        }
+
+    @property
+    def gym_kwargs(self) -> dict:
+        """Kwargs for the first size (LeRobot's generic path); :meth:`create_envs` builds every size."""
+        return self.env_kwargs(self.syringe_sizes[0], self.outcome_dir)
+
+    def task_group(self, syringe_ml: int) -> str:
+        return f"{ENV_TYPE}_{syringe_ml}ml"
+
+    def create_envs(self, n_envs: int, use_async_envs: bool = False) -> dict[str, dict[int, gym.vector.VectorEnv]]:
+        """``{"dextac_syringe_<size>ml": {0: VectorEnv}}``, one task per syringe size.
+
+        Every sub-env is wrapped in LeRobot's ``FreezeAfterEpisodeEnd`` so gymnasium's autoreset does not
+        run (and record) a phantom episode while the slowest sub-env finishes. Async envs are LeRobot's
+        lazy forkserver ``_LazyAsyncVectorEnv`` (workers start at the task's first reset, one task alive at
+        a time); the MuJoCo renderer of each sub-env is created on its first render, inside its worker.
+        """
+        from lerobot.envs.utils import _LazyAsyncVectorEnv, freeze_after_episode_end
+
+        if n_envs < 1:
+            raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+        outcome_dir = resolve_outcome_dir(self.outcome_dir)
+        if outcome_dir is None:
+            logger.warning("dextac_syringe: no outcome_dir (set --env.outcome_dir or $%s): partial/failure "
+                           "outcomes will only be in info, not on disk for lerobot-dextac-report", OUTCOME_DIR_ENV)
+        else:
+            logger.info("dextac_syringe: writing per-episode outcomes to %s", outcome_dir)
+        out: dict[str, dict[int, gym.vector.VectorEnv]] = {}
+        spaces = None
+        for size in self.syringe_sizes:
+            kwargs = self.env_kwargs(size, outcome_dir)
+
+            def _make_one(kwargs=kwargs):
+                return gym.make(GYM_ID, disable_env_checker=self.disable_env_checker, **kwargs)
+
+            fns = [freeze_after_episode_end(_make_one) for _ in range(n_envs)]
+            if use_async_envs and n_envs > 1:
+                # _LazyAsyncVectorEnv wraps each fn in FreezeAfterEpisodeEnd itself: pass the bare factories.
+                lazy = _LazyAsyncVectorEnv([_make_one] * n_envs, *(spaces or (None, None, None)))
+                spaces = spaces or (lazy.observation_space, lazy.action_space, lazy.metadata)
+                out[self.task_group(size)] = {0: lazy}
+            else:
+                out[self.task_group(size)] = {
+                    0: gym.vector.SyncVectorEnv(fns, autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP)
+                }
+        return out

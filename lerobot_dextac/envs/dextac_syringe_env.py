@@ -1,0 +1,248 @@
+"""Gymnasium env of the DexTac injection task: the simulated GX11 with BioTip fingertips and a syringe,
+driven by a policy's DexTac action through the tactile controller.
+
+- observation: ``{"pixels": {cam: HxWx3 uint8 for cam in CAMERAS}, "agent_pos": (20,) float32}``, the
+  dataset contract of :mod:`lerobot_dextac.features` (agent_pos in STATE_KEYS order: joints rad, forces N,
+  CoPs mm);
+- action: (20,) in ACTION_KEYS order (absolute joint targets rad, F_d N, C_d mm); ``step`` runs the
+  :class:`TactileController` in the configured mode and one 30 Hz sim step;
+- an episode ends (terminated) when its outcome is decided (``sim.monitor.done``) or at
+  ``max_episode_steps`` (15 s); ``info["is_success"]`` is True only on the final step of a successful
+  episode; ``info`` also has outcome/reason/plunger_fraction and the controller's force/CoP errors.
+
+MuJoCo (and its EGL renderer) is created on the first ``reset``, inside the process that steps the env,
+so forkserver vector workers never share GL contexts.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from collections import OrderedDict
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from lerobot_dextac.envs.configs import CONTROLLER_MODES, ENV_TYPE
+from lerobot_dextac.features import ACTION_KEYS, CAMERAS, FINGERS, FIXED_CAMERA, FPS, STATE_KEYS, TACTILE_CAMERAS
+
+logger = logging.getLogger(__name__)
+
+# Headless default: without a display MuJoCo's default GLFW backend cannot open a context.
+if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
+
+ACTION_DIM = len(ACTION_KEYS)
+STATE_DIM = len(STATE_KEYS)
+
+
+class DextacSyringeEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": FPS}
+
+    def __init__(
+        self,
+        syringe_ml: int = 30,
+        controller: str = "force_cop",
+        start: str = "open",
+        fixed_camera_hw: tuple[int, int] = (96, 128),
+        tactile_hw: tuple[int, int] = (96, 128),
+        seed: int = 0,
+        max_episode_steps: int = 450,
+        outcome_dir: str | None = None,
+        render_mode: str = "rgb_array",
+    ):
+        from lerobot_dextac.sim.syringe import syringe_spec
+        from lerobot_dextac.sim.world import START_MODES
+
+        super().__init__()
+        syringe_spec(syringe_ml)  # raises on an unknown size, naming the allowed ones
+        if controller not in CONTROLLER_MODES:
+            raise ValueError(f"unknown controller mode {controller!r}; allowed: {list(CONTROLLER_MODES)}")
+        if start not in START_MODES:
+            raise ValueError(f"unknown start {start!r}; allowed: {list(START_MODES)}")
+        if render_mode != "rgb_array":
+            raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}")
+        if int(max_episode_steps) < 1:
+            raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps!r}")
+        self.syringe_ml = int(syringe_ml)
+        self.controller_mode = controller
+        self.start = start
+        self.fixed_camera_hw = (int(fixed_camera_hw[0]), int(fixed_camera_hw[1]))
+        self.tactile_hw = (int(tactile_hw[0]), int(tactile_hw[1]))
+        self._next_seed = int(seed)
+        self._max_episode_steps = int(max_episode_steps)
+        self.outcome_dir = outcome_dir
+        self.render_mode = render_mode
+        self.task = f"{ENV_TYPE}_{self.syringe_ml}ml"
+        self.task_description = (
+            f"Inject with the {self.syringe_ml} mL syringe: grasp its flange with the index and middle "
+            "fingers and press the plunger fully with the thumb"
+        )
+        cams = OrderedDict(
+            (cam, spaces.Box(0, 255, (*(self.fixed_camera_hw if cam == FIXED_CAMERA else self.tactile_hw), 3), np.uint8))
+            for cam in CAMERAS
+        )
+        # OrderedDict keeps the dataset's key order (a plain dict would be sorted by gymnasium).
+        self.observation_space = spaces.Dict(OrderedDict(
+            pixels=spaces.Dict(cams),
+            agent_pos=spaces.Box(-np.inf, np.inf, (STATE_DIM,), np.float32),
+        ))
+        # Unbounded on purpose: the controller clips joint targets to the limits and F_d to [0, max].
+        self.action_space = spaces.Box(-np.inf, np.inf, (ACTION_DIM,), np.float32)
+        self.sim = None
+        self.controller = None
+        self._frame: np.ndarray | None = None
+        self._record_path: Path | None = None
+        self.last_record: dict | None = None  # the last finished episode's outcome record
+        self._reset_episode_stats()
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        episode_seed = self._next_seed if seed is None else int(seed)
+        self._next_seed = episode_seed + 1
+        if self.sim is None:
+            self._build(episode_seed)
+        else:
+            self.sim.reset(seed=episode_seed, start=self.start)
+        self.controller.reset()
+        self.seed_used = episode_seed
+        self._reset_episode_stats()
+        obs = self._observe()
+        return obs, self._info(outcome=None, step=None)
+
+    def step(self, action):
+        if self.sim is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (ACTION_DIM,):
+            raise ValueError(
+                f"dextac_syringe expects an action of shape ({ACTION_DIM},) in ACTION_KEYS order "
+                f"{list(ACTION_KEYS)} (joint targets rad, F_d N, C_d mm), got shape {a.shape}"
+            )
+        if self._ended:
+            raise RuntimeError("episode has ended; call reset()")
+        from lerobot_dextac.sim.episodes import apply_action
+
+        # NaN in the action is not an error: the controller holds/falls back per finger and logs it.
+        step = apply_action(self.sim, self.controller, a)
+        self._n_steps += 1
+        self._force_err_sum += np.nan_to_num(np.abs(step.force_error))
+        self._force_err_n += np.isfinite(step.force_error)
+        self._cop_err_sum += np.nan_to_num(np.linalg.norm(step.cop_error, axis=1))
+        self._cop_err_n += np.all(np.isfinite(step.cop_error), axis=1)
+        self._fallback_steps += bool(step.fallback)
+        obs = self._observe()
+        terminated = bool(self.sim.monitor.done) or self._n_steps >= self._max_episode_steps
+        outcome = self.sim.monitor.result() if terminated else None
+        info = self._info(outcome=outcome, step=step)
+        reward = 1.0 if info["is_success"] else 0.0
+        if terminated:
+            self._ended = True
+            self._write_record(outcome)
+        return obs, reward, terminated, False, info
+
+    def render(self) -> np.ndarray:
+        """The fixed camera's last frame (HxWx3 uint8), for lerobot-eval's videos."""
+        if self._frame is None:
+            return np.zeros((*self.fixed_camera_hw, 3), np.uint8)
+        return self._frame
+
+    def close(self) -> None:
+        if self.sim is not None:
+            self.sim.close()
+            self.sim = None
+
+    # ---------------------------------------------------------------- internals
+    def _build(self, seed: int) -> None:
+        from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
+        from lerobot_dextac.controller.tactile_controller import TactileController
+        from lerobot_dextac.sim.world import DextacSim, SimConfig
+
+        cfg = SimConfig(syringe_ml=self.syringe_ml, seed=seed, start=self.start, mode="deployment",
+                        fixed_camera_hw=self.fixed_camera_hw, tactile_hw=self.tactile_hw, render_images=True,
+                        max_episode_s=self._max_episode_steps / FPS)
+        self.sim = DextacSim(cfg)
+        self.controller = TactileController(TactileControllerConfig(mode=self.controller_mode))
+
+    def _reset_episode_stats(self) -> None:
+        self._n_steps = 0
+        self._ended = False
+        self._force_err_sum = np.zeros(len(FINGERS))
+        self._force_err_n = np.zeros(len(FINGERS))
+        self._cop_err_sum = np.zeros(len(FINGERS))
+        self._cop_err_n = np.zeros(len(FINGERS))
+        self._fallback_steps = 0
+
+    def _observe(self) -> dict:
+        state = self.sim.read_state(images=True)
+        tips = state.fingertips
+        agent_pos = np.concatenate([
+            state.joints_rad,
+            [tips[f].force_n for f in FINGERS],
+            np.concatenate([tips[f].cop_mm for f in FINGERS]),
+        ]).astype(np.float32)
+        self._frame = state.fixed_rgb
+        pixels = OrderedDict([(FIXED_CAMERA, state.fixed_rgb)])
+        for cam, (f, side) in zip(TACTILE_CAMERAS, [(f, s) for f in FINGERS for s in ("left", "right")], strict=True):
+            pixels[cam] = tips[f].images[side]
+        return OrderedDict(pixels=pixels, agent_pos=agent_pos)
+
+    def _info(self, outcome, step) -> dict:
+        nan3 = np.full(len(FINGERS), np.nan)
+        info = {
+            "is_success": bool(outcome is not None and outcome.outcome == "success"),
+            "outcome": "" if outcome is None else outcome.outcome,  # "" while undecided
+            "reason": "" if outcome is None else outcome.reason,
+            "plunger_fraction": float(self.sim.monitor.max_plunger_m / self.sim.spec.stroke_m),
+            # Per finger (thumb, index, middle), this step: |F_d - F_t| N and |C_d - C_t| mm (NaN: no reading).
+            "force_error_n": nan3 if step is None else np.abs(np.asarray(step.force_error, dtype=np.float64)),
+            "cop_error_mm": nan3 if step is None else np.linalg.norm(np.asarray(step.cop_error, dtype=np.float64), axis=1),
+            "fallback": "" if step is None else "; ".join(f"{f}: {r}" for f, r in step.fallback.items()),
+            "seed": int(self.seed_used),
+            "syringe_ml": self.syringe_ml,
+        }
+        return info
+
+    def episode_record(self, outcome) -> dict:
+        """One JSON-able line describing a finished episode (what lerobot-dextac-report reads)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            f_mean = self._force_err_sum / self._force_err_n
+            c_mean = self._cop_err_sum / self._cop_err_n
+        return {
+            "env": ENV_TYPE,
+            "syringe_ml": self.syringe_ml,
+            "controller": self.controller_mode,
+            "start": self.start,
+            "seed": int(self.seed_used),
+            "outcome": outcome.outcome,
+            "success": outcome.outcome == "success",
+            "reason": outcome.reason,
+            "plunger_fraction": outcome.plunger_fraction,
+            "barrel_slip_mm": outcome.barrel_slip_mm,
+            "t_s": outcome.t_s,
+            "n_steps": self._n_steps,
+            "mean_force_error_n": {f: _num(v) for f, v in zip(FINGERS, f_mean, strict=True)},
+            "mean_cop_error_mm": {f: _num(v) for f, v in zip(FINGERS, c_mean, strict=True)},
+            "fallback_steps": self._fallback_steps,
+        }
+
+    def _write_record(self, outcome) -> None:
+        record = self.episode_record(outcome)
+        self.last_record = record
+        if self.outcome_dir is None:
+            return
+        if self._record_path is None:
+            d = Path(self.outcome_dir)
+            d.mkdir(parents=True, exist_ok=True)
+            # One file per env instance (pid + id): vector workers never write to the same file.
+            self._record_path = d / f"episodes_{os.getpid()}_{id(self):x}.jsonl"
+        with open(self._record_path, "a") as fh:
+            fh.write(json.dumps(record) + "\n")
+
+
+def _num(v: float) -> float | None:
+    return None if not np.isfinite(v) else round(float(v), 4)

@@ -1,0 +1,159 @@
+"""``lerobot-dextac-report EVAL_DIR...``: the paper's F/P/S table from ``lerobot-eval`` runs of the
+``dextac_syringe`` env, one row per run directory (in the order given), one column group per syringe size.
+
+lerobot-eval's ``eval_info.json`` keeps only success per episode, so the env also writes one JSON line per
+finished episode into ``<EVAL_DIR>/dextac_outcomes/`` (or ``--env.outcome_dir``; pass that folder here
+instead). Per syringe size the report keeps the ``n_episodes`` records with the lowest seeds that
+eval_info.json counted (lerobot-eval seeds episodes ``--seed``, ``--seed``+1, ...; the surplus episodes of a
+last, partly used batch are the highest seeds and are discarded by lerobot-eval as well), and checks that
+their success count equals eval_info's ``pc_success``.
+
+Example::
+
+    lerobot-dextac-report outputs/eval/position outputs/eval/force outputs/eval/force_cop --json table.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from collections import Counter
+from pathlib import Path
+
+from lerobot_dextac.scripts.tables import fps_table
+
+OUTCOME_SUBDIR = "dextac_outcomes"  # = lerobot_dextac.envs.configs.OUTCOME_SUBDIR (not imported: keep this light)
+OUTCOMES = ("failure", "partial", "success")
+_GROUP_RE = re.compile(r"^dextac_syringe_(\d+)ml$")
+
+
+class ReportError(ValueError):
+    pass
+
+
+def _record_files(path: Path) -> list[Path]:
+    d = path / OUTCOME_SUBDIR if (path / OUTCOME_SUBDIR).is_dir() else path
+    return sorted(d.glob("*.jsonl"))
+
+
+def load_run(path: str | Path) -> dict:
+    """One eval run: {"path", "controller", "sizes": {size_ml: [records]}, "eval_info": dict | None}."""
+    path = Path(path)
+    if not path.is_dir():
+        raise ReportError(f"{path}: not a directory")
+    files = _record_files(path)
+    if not files:
+        raise ReportError(f"{path}: no outcome records (*.jsonl) in {path / OUTCOME_SUBDIR} or {path}; was it "
+                          "evaluated with --env.type=dextac_syringe and an outcome dir?")
+    by_size: dict[int, dict[int, dict]] = {}
+    for f in files:
+        for i, line in enumerate(f.read_text().splitlines(), 1):
+            if not line.strip():
+                continue
+            try:
+                r = json.loads(line)
+                size, seed, outcome = int(r["syringe_ml"]), int(r["seed"]), r["outcome"]
+            except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
+                raise ReportError(f"{f}:{i}: not an outcome record ({err})") from None
+            if outcome not in OUTCOMES:
+                raise ReportError(f"{f}:{i}: unknown outcome {outcome!r}; allowed: {list(OUTCOMES)}")
+            seen = by_size.setdefault(size, {})
+            if seed in seen:
+                raise ReportError(f"{path}: two records of {size} mL seed {seed}: the outcome dir holds several "
+                                  "runs; give each lerobot-eval run its own --output_dir / --env.outcome_dir")
+            seen[seed] = r
+    info_path = path / "eval_info.json"
+    eval_info = json.loads(info_path.read_text()) if info_path.is_file() else None
+    sizes: dict[int, list[dict]] = {}
+    for size, recs in by_size.items():
+        ordered = [recs[s] for s in sorted(recs)]
+        if eval_info is not None:
+            group = (eval_info.get("per_group") or {}).get(f"dextac_syringe_{size}ml")
+            if group is None:
+                raise ReportError(f"{info_path}: no group dextac_syringe_{size}ml, but records of {size} mL exist")
+            n = int(group["n_episodes"])
+            if len(ordered) < n:
+                raise ReportError(f"{path}: {size} mL: eval_info counts {n} episodes but only {len(ordered)} "
+                                  "outcome records exist")
+            ordered = ordered[:n]
+            n_succ = sum(r["outcome"] == "success" for r in ordered)
+            pc = float(group["pc_success"])
+            if not math.isclose(100.0 * n_succ / max(n, 1), pc, abs_tol=1e-6):
+                raise ReportError(f"{path}: {size} mL: records give {n_succ}/{n} successes but eval_info.json "
+                                  f"pc_success = {pc}")
+        sizes[size] = ordered
+    controllers = sorted({r.get("controller", "?") for recs in sizes.values() for r in recs})
+    return {"path": str(path), "controller": "+".join(controllers), "sizes": sizes, "eval_info": eval_info}
+
+
+def _mean(values: list[float]) -> float:
+    vals = [v for v in values if v is not None and math.isfinite(v)]
+    return sum(vals) / len(vals) if vals else float("nan")
+
+
+def summarize(run: dict, label: str) -> dict:
+    recs = [r for rs in run["sizes"].values() for r in rs]
+    counts = {s: Counter(r["outcome"] for r in rs) for s, rs in run["sizes"].items()}
+    n = len(recs)
+    n_succ = sum(r["outcome"] == "success" for r in recs)
+    return {
+        "label": label,
+        "path": run["path"],
+        "controller": run["controller"],
+        "n_episodes": n,
+        "counts": {s: {o: c[o] for o in OUTCOMES} for s, c in counts.items()},
+        "success_rate_pc": 100.0 * n_succ / max(n, 1),
+        # Mean over episodes and fingers of each episode's mean |F_d - F_t| (N) and |C_d - C_t| (mm).
+        "mean_force_error_n": _mean([v for r in recs for v in (r.get("mean_force_error_n") or {}).values()]),
+        "mean_cop_error_mm": _mean([v for r in recs for v in (r.get("mean_cop_error_mm") or {}).values()]),
+        "reasons": dict(Counter(r.get("reason", "") for r in recs).most_common()),
+    }
+
+
+def report(paths: list[str], labels: list[str] | None = None) -> tuple[str, list[dict]]:
+    if labels is not None and len(labels) != len(paths):
+        raise ReportError(f"--labels gives {len(labels)} labels for {len(paths)} eval dirs")
+    runs = [load_run(p) for p in paths]
+    if labels is None:
+        labels = [r["controller"] for r in runs]
+        if len(set(labels)) != len(labels):  # same mode twice: tell the rows apart by their folder
+            labels = [f"{lab} ({Path(r['path']).name})" for lab, r in zip(labels, runs, strict=True)]
+    summaries = [summarize(r, lab) for r, lab in zip(runs, labels, strict=True)]
+    sizes = sorted({s for r in runs for s in r["sizes"]})
+    rows = [(s["label"], {size: Counter(c) for size, c in s["counts"].items()}) for s in summaries]
+    text = fps_table(rows, sizes, label_header="policy / controller")
+    text += "\n\n" + f"{'':<22}{'episodes':>10}{'|F err| N':>12}{'|CoP err| mm':>14}"
+    for s in summaries:
+        text += f"\n{s['label']:<22}{s['n_episodes']:>10}{s['mean_force_error_n']:>12.3f}{s['mean_cop_error_mm']:>14.3f}"
+    return text, summaries
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="lerobot-dextac-report", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("eval_dirs", nargs="+", help="lerobot-eval --output_dir folders (or outcome-record folders)")
+    p.add_argument("--labels", nargs="+", default=None, help="row labels, one per eval dir (default: controller mode)")
+    p.add_argument("--reasons", action="store_true", help="also list the outcome reasons per row")
+    p.add_argument("--json", default=None, help="also write the table as JSON to this file")
+    args = p.parse_args(argv)
+    try:
+        text, summaries = report(args.eval_dirs, args.labels)
+    except ReportError as err:
+        print(f"lerobot-dextac-report: error: {err}", file=sys.stderr)
+        return 2
+    print(text)
+    if args.reasons:
+        for s in summaries:
+            print(f"\n{s['label']}:")
+            for reason, n in s["reasons"].items():
+                print(f"  {n:>4}  {reason}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(summaries, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

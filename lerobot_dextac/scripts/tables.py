@@ -1,0 +1,24 @@
+"""The paper's outcome table (Table I of DexTac): per row (a policy or controller mode) and syringe size
+the Failure/Partial/Success counts, then the row's success rate over all its episodes. Shared by
+``lerobot-dextac-check`` and ``lerobot-dextac-report`` so both print the same layout."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Mapping, Sequence
+
+LABEL_WIDTH = 22
+
+
+def fps_table(rows: Sequence[tuple[str, Mapping[int, Counter]]], sizes: Sequence[int], label_header: str = "mode") -> str:
+    """``rows``: (label, {size_ml: Counter of outcome -> count}); ``sizes``: the columns, mL."""
+    lines = [f"{label_header:<{LABEL_WIDTH}}" + "".join(f"{f'{s} mL F/P/S':>16}" for s in sizes) + f"{'success %':>12}"]
+    for label, per_size in rows:
+        row, succ, total = f"{label:<{LABEL_WIDTH}}", 0, 0
+        for s in sizes:
+            c = per_size.get(s, Counter())
+            row += f"{c['failure']:>8}/{c['partial']}/{c['success']}".rjust(16)
+            succ += c["success"]
+            total += sum(c.values())
+        lines.append(row + f"{100.0 * succ / max(total, 1):>11.1f}")
+    return "\n".join(lines)

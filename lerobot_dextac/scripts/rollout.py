@@ -15,7 +15,6 @@ world moves to the next seed; the outcome table (F/P/S) is printed at the end an
 ``--output_json`` if given. On the real hand an episode lasts ``--episode_time_s``.
 """
 
-from __future__ import annotations
 
 import json
 import logging

@@ -1,0 +1,14 @@
+# DexTac (full): RGB + six tactile images + joint angles -> chunks of [Δq, F_d, C_d];
+# the controller applies the force and the CoP corrections.
+# lerobot-train --config_path=configs/policy/dextac_act.yaml --dataset.repo_id=local/NAME --dataset.root=DIR
+policy:
+  type: dextac_act
+  use_rgb: true
+  use_tactile: true
+  use_force_correction: true
+  use_cop_correction: true
+  device: cpu
+  push_to_hub: false
+batch_size: 8
+steps: 100000
+save_freq: 10000

@@ -1,0 +1,13 @@
+# Paper's "w/o CoP" (KineDex-style): same inputs and network as DexTac; the controller omits the CoP
+# correction (use_cop_correction travels with the checkpoint for the deployment code).
+policy:
+  type: dextac_act
+  use_rgb: true
+  use_tactile: true
+  use_force_correction: true
+  use_cop_correction: false
+  device: cpu
+  push_to_hub: false
+batch_size: 8
+steps: 100000
+save_freq: 10000

@@ -1,0 +1,163 @@
+"""``lerobot-dextac-bench --policy``: dextac_act vs stock LeRobot ``act`` on this CPU, side by side.
+
+Both policies get the same 7 cameras, image size, batch size, chunk and model width (ACT's other
+defaults: 4 encoder layers, 1 decoder layer, VAE with 4 layers, feed-forward 3200) and random
+normalized inputs, so the numbers are the model's cost (no data loading). Training: one forward +
+backward + Adam step, samples/s. Inference: ``predict_action_chunk`` at batch 1, ms per chunk. The two
+policies alternate step by step so bursts of load from other jobs hit both alike. Reported: medians,
+bests (min time: the closest to an idle machine) and process CPU time, with the load average.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+
+def add_policy_bench_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("--policy (dextac_act vs stock act)")
+    g.add_argument("--policy-batch-size", type=int, default=8, help="training batch size")
+    g.add_argument("--policy-image-hw", type=int, nargs=2, default=None, metavar=("H", "W"),
+                   help="image size in pixels (default: the contract's 96 128)")
+    g.add_argument("--policy-dim-model", type=int, default=256, help="transformer width of both")
+    g.add_argument("--policy-chunk-size", type=int, default=100)
+    g.add_argument("--policy-train-steps", type=int, default=3, help="timed training steps per round")
+    g.add_argument("--policy-infer-iters", type=int, default=10, help="timed chunk predictions per round")
+    g.add_argument("--policy-rounds", type=int, default=2, help="alternating rounds (after one warm-up)")
+
+
+def _policies(args):
+    import torch
+
+    from lerobot.configs import FeatureType, PolicyFeature
+    from lerobot.policies.act.configuration_act import ACTConfig
+    from lerobot.policies.act.modeling_act import ACTPolicy
+
+    from lerobot_dextac.features import DEFAULT_IMAGE_HW
+    from lerobot_dextac.policies.dextac_act.configuration_dextac_act import DextacActConfig, contract_features
+    from lerobot_dextac.policies.dextac_act.modeling_dextac_act import DextacActPolicy
+
+    hw = tuple(args.policy_image_hw or DEFAULT_IMAGE_HW)
+    inputs, outputs = contract_features(hw)
+    common = dict(
+        input_features=inputs,
+        output_features=outputs,
+        dim_model=args.policy_dim_model,
+        chunk_size=args.policy_chunk_size,
+        n_action_steps=args.policy_chunk_size,
+        pretrained_backbone_weights=None,
+        device="cpu",
+    )
+    torch.manual_seed(0)
+    stock = ACTPolicy(ACTConfig(**common))
+    torch.manual_seed(0)
+    dextac = DextacActPolicy(DextacActConfig(**common))
+    assert isinstance(inputs, dict) and all(isinstance(f, PolicyFeature) for f in inputs.values())
+    n_cam = sum(f.type is FeatureType.VISUAL for f in inputs.values())
+    return {"stock_act": stock, "dextac_act": dextac}, inputs, hw, n_cam
+
+
+def _batch(inputs, batch_size, chunk, with_action):
+    import torch
+
+    g = torch.Generator().manual_seed(1)
+    batch = {k: torch.randn(batch_size, *f.shape, generator=g) for k, f in inputs.items()}
+    if with_action:
+        batch["action"] = torch.randn(batch_size, chunk, 20, generator=g)
+        batch["action_is_pad"] = torch.zeros(batch_size, chunk, dtype=torch.bool)
+    return batch
+
+
+def run_policy_bench(args) -> dict:
+    """Returns flat ``policy.*`` numbers: per-policy training samples/s and ms per chunk, the two
+    ratios against stock ACT, and the deviation of dextac_act's fast inference from float32."""
+    import torch
+
+    policies, inputs, hw, n_cam = _policies(args)
+    bs, chunk = args.policy_batch_size, args.policy_chunk_size
+    train_batch = _batch(inputs, bs, chunk, with_action=True)
+    obs = _batch(inputs, 1, chunk, with_action=False)
+    optimizers = {n: torch.optim.Adam(p.parameters(), lr=1e-4) for n, p in policies.items()}
+
+    # Wall-clock and this process's CPU time: on a shared machine other jobs stretch the wall clock
+    # (the CPU time much less), so both are reported.
+    def train_step(name):
+        policy = policies[name]
+        policy.train()
+        t0, c0 = time.perf_counter(), time.process_time()
+        loss, _ = policy.forward(train_batch)
+        optimizers[name].zero_grad()
+        loss.backward()
+        optimizers[name].step()
+        return time.perf_counter() - t0, time.process_time() - c0
+
+    def infer(name):
+        policy = policies[name]
+        policy.eval()
+        t0, c0 = time.perf_counter(), time.process_time()
+        policy.predict_action_chunk(obs)
+        return time.perf_counter() - t0, time.process_time() - c0
+
+    train_s = {n: [] for n in policies}
+    infer_s = {n: [] for n in policies}
+    load_before = os.getloadavg()[0]
+    for name in policies:  # warm-up: oneDNN primitives, the fast inference copy
+        train_step(name)
+        infer(name)
+    # Step by step alternation: bursts of load from other jobs then hit both policies alike.
+    for _ in range(args.policy_rounds * args.policy_train_steps):
+        for name in policies:
+            train_s[name].append(train_step(name))
+    for _ in range(args.policy_rounds * args.policy_infer_iters):
+        for name in policies:
+            infer_s[name].append(infer(name))
+    load_after = os.getloadavg()[0]
+
+    # Accuracy of the inference levers (conv+BN folding, bf16, channels-last) on the same weights.
+    dextac = policies["dextac_act"]
+    dextac.eval()
+    fast_chunk = dextac.predict_action_chunk(obs)
+    dextac.config.fast_inference = False
+    ref_chunk = dextac.predict_action_chunk(obs)
+    dextac.config.fast_inference = True
+
+    res: dict = {
+        "policy.setup": f"{n_cam} cameras {hw[0]}x{hw[1]}, batch {bs}, dim_model {args.policy_dim_model}, "
+        f"chunk {chunk}, torch threads {torch.get_num_threads()}",
+    }
+    for name in policies:
+        wall = [w for w, _ in train_s[name]]
+        cpu = [c for _, c in train_s[name]]
+        res[f"policy.{name}.train_samples_per_s"] = bs / statistics.median(wall)
+        res[f"policy.{name}.train_samples_per_s_best"] = bs / min(wall)
+        res[f"policy.{name}.train_samples_per_cpu_s"] = bs / statistics.median(cpu)
+        wall = [w for w, _ in infer_s[name]]
+        cpu = [c for _, c in infer_s[name]]
+        res[f"policy.{name}.chunk_ms_batch1"] = 1000 * statistics.median(wall)
+        res[f"policy.{name}.chunk_ms_batch1_min"] = 1000 * min(wall)
+        res[f"policy.{name}.chunk_cpu_ms_batch1"] = 1000 * statistics.median(cpu)
+    res["policy.train_speedup_vs_act"] = (
+        res["policy.dextac_act.train_samples_per_s"] / res["policy.stock_act.train_samples_per_s"]
+    )
+    res["policy.train_speedup_vs_act_cpu_time"] = (
+        res["policy.dextac_act.train_samples_per_cpu_s"] / res["policy.stock_act.train_samples_per_cpu_s"]
+    )
+    res["policy.train_speedup_vs_act_best"] = (
+        res["policy.dextac_act.train_samples_per_s_best"] / res["policy.stock_act.train_samples_per_s_best"]
+    )
+    res["policy.chunk_speedup_vs_act_best"] = (
+        res["policy.stock_act.chunk_ms_batch1_min"] / res["policy.dextac_act.chunk_ms_batch1_min"]
+    )
+    res["policy.chunk_speedup_vs_act"] = (
+        res["policy.stock_act.chunk_ms_batch1"] / res["policy.dextac_act.chunk_ms_batch1"]
+    )
+    res["policy.chunk_speedup_vs_act_cpu_time"] = (
+        res["policy.stock_act.chunk_cpu_ms_batch1"] / res["policy.dextac_act.chunk_cpu_ms_batch1"]
+    )
+    res["policy.load_avg_1min_before_after"] = f"{load_before:.2f} / {load_after:.2f}"
+    res["policy.fast_inference_max_abs_dev_normalized"] = float((fast_chunk - ref_chunk).abs().max())
+    res["policy.target_train_2x_met"] = bool(res["policy.train_speedup_vs_act"] >= 2.0)
+    res["policy.target_chunk_20ms_met"] = bool(res["policy.dextac_act.chunk_ms_batch1"] <= 20.0)
+    return res

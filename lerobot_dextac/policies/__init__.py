@@ -1,0 +1,1 @@
+"""Policies of lerobot_dextac (``dextac_act``). Submodules load lazily: importing this is cheap."""

@@ -1,0 +1,462 @@
+"""``dextac_act`` policy: LeRobot's ACT with the DexTac inputs and a CPU-fast forward.
+
+What differs from stock ACT (``lerobot.policies.act``), whose modules are reused by import:
+- all cameras go through the shared ResNet-18 in one batched call (stock loops per camera);
+- a learned camera embedding tells the transformer which image a token comes from (modality,
+  finger, stereo side); stock ACT cannot tell the tactile images apart;
+- the state token reads only the joint angles (paper) unless ``state_includes_force_cop``;
+- the L1 term has per-group weights (Δq, F, CoP) and logs per-group losses;
+- training on CPU runs under bf16 autocast (AMX); inference runs a frozen copy with conv+BN folded,
+  channels-last and bf16 weights.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import logging
+import os
+from contextlib import nullcontext
+from pathlib import Path
+from urllib.parse import urlparse
+
+import einops
+import torch
+from torch import Tensor, nn
+from torchvision.ops.misc import FrozenBatchNorm2d
+
+from lerobot.policies.act.modeling_act import ACT, ACTPolicy, ACTTemporalEnsembler
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION, OBS_STATE
+
+from lerobot_dextac.features import FINGERS, FIXED_CAMERA, STEREO_SIDES
+
+from .configuration_dextac_act import ACTION_GROUPS, DextacActConfig, image_key
+
+logger = logging.getLogger(__name__)
+
+OBS_IMAGE_STACK = "observation.images.dextac_stack"  # (B, N_cam, 3, H, W), built by the policy
+
+
+def cached_backbone_weights_path(weights_name: str) -> Path:
+    """Where torchvision would have cached ``weights_name`` (e.g. 'ResNet18_Weights.IMAGENET1K_V1')."""
+    import torchvision
+
+    weights = torchvision.models.get_weight(weights_name)
+    return Path(torch.hub.get_dir()) / "checkpoints" / os.path.basename(urlparse(weights.url).path)
+
+
+def load_cached_backbone_weights(backbone: nn.Module, weights_name: str | None) -> bool:
+    """Load ImageNet weights into ``backbone`` only if already in the local torch cache (never
+    downloads). Logs one line either way. Returns whether weights were loaded."""
+    if weights_name is None:
+        logger.info("dextac_act: backbone starts from random init (pretrained_backbone_weights=None)")
+        return False
+    path = cached_backbone_weights_path(weights_name)
+    if not path.is_file():
+        logger.warning(
+            "dextac_act: %s not in the local torch cache (%s): backbone starts from random init "
+            "(nothing is downloaded)",
+            weights_name,
+            path,
+        )
+        return False
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    missing, _unexpected = backbone.load_state_dict(state, strict=False)  # fc.* is unexpected: dropped
+    if missing:
+        raise RuntimeError(f"cached backbone weights {path} lack {missing}")
+    logger.info("dextac_act: backbone initialized from cached %s (%s)", weights_name, path)
+    return True
+
+
+def camera_identity(camera: str) -> tuple[int, int, int]:
+    """(modality, finger, side) indices of a camera name: modality 0 RGB / 1 tactile; finger 0 none,
+    1.. FINGERS order; side 0 none, 1.. STEREO_SIDES order."""
+    if camera == FIXED_CAMERA:
+        return 0, 0, 0
+    for fi, finger in enumerate(FINGERS):
+        for si, side in enumerate(STEREO_SIDES):
+            if camera == f"{finger}_tactile_{side}":
+                return 1, fi + 1, si + 1
+    raise ValueError(f"unknown DexTac camera {camera!r}")
+
+
+class DtypeKeepingFrozenBatchNorm2d(FrozenBatchNorm2d):
+    """FrozenBatchNorm2d whose output keeps the input dtype. Torchvision's multiplies by a float32
+    scale, which under bf16 autocast turns every activation back to float32 and makes the next conv
+    cast it again (copies dominated the CPU training step)."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        scale = self.weight * (self.running_var + self.eps).rsqrt()
+        bias = self.bias - self.running_mean * scale
+        return x * scale.to(x.dtype).view(1, -1, 1, 1) + bias.to(x.dtype).view(1, -1, 1, 1)
+
+
+def use_dtype_keeping_batchnorm(module: nn.Module) -> None:
+    """Swap every FrozenBatchNorm2d of ``module`` for DtypeKeepingFrozenBatchNorm2d (same buffers)."""
+    for name, child in module.named_children():
+        if type(child) is FrozenBatchNorm2d:
+            new = DtypeKeepingFrozenBatchNorm2d(child.weight.shape[0], eps=child.eps)
+            new.load_state_dict(child.state_dict())
+            setattr(module, name, new)
+        else:
+            use_dtype_keeping_batchnorm(child)
+
+
+class AttentionWithoutWeights(nn.MultiheadAttention):
+    """nn.MultiheadAttention that never returns attention weights. ACT's layers only use the output,
+    but the default need_weights=True computes and averages the full weight matrices and keeps
+    PyTorch off its fused scaled-dot-product kernels. Same parameters, same outputs."""
+
+    def forward(self, query, key, value, key_padding_mask=None, need_weights=True, attn_mask=None,
+                average_attn_weights=True, is_causal=False):
+        return super().forward(query, key, value, key_padding_mask=key_padding_mask, need_weights=False,
+                               attn_mask=attn_mask, average_attn_weights=average_attn_weights,
+                               is_causal=is_causal)
+
+
+class CheapMaskDropout(nn.Dropout):
+    """nn.Dropout whose mask comes from 16-bit uniform integers, four per 64-bit random draw. torch's
+    CPU bernoulli_ was ~20% of a training step; this draws 4x fewer random numbers. The drop
+    probability is round(p * 65536) / 65536 (within 1e-5 of p); survivors are scaled to keep the mean."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        if not self.training or self.p == 0.0:
+            return x
+        n = x.numel()
+        draws = torch.randint(-(2**63), 2**63 - 1, ((n + 3) // 4,), dtype=torch.int64, device=x.device)
+        bits = draws.view(torch.int16)[:n].view(x.shape)
+        n_drop = round(self.p * 65536)
+        keep = bits >= (n_drop - 32768)
+        return x.mul(keep).mul_(65536 / (65536 - n_drop))
+
+
+def use_cheap_mask_dropout(module: nn.Module) -> None:
+    """Turn every nn.Dropout under ``module`` into CheapMaskDropout, in place (no parameters)."""
+    for m in module.modules():
+        if type(m) is nn.Dropout:
+            m.__class__ = CheapMaskDropout
+
+
+def drop_attention_weights(module: nn.Module) -> int:
+    """Turn every nn.MultiheadAttention under ``module`` into AttentionWithoutWeights, in place."""
+    n = 0
+    for m in module.modules():
+        if type(m) is nn.MultiheadAttention:
+            m.__class__ = AttentionWithoutWeights
+            n += 1
+    return n
+
+
+class DextacCameraEmbedding(nn.Module):
+    """One learned vector per camera (D,), added to all of that camera's image tokens."""
+
+    def __init__(self, cameras: tuple[str, ...], dim: int, mode: str):
+        super().__init__()
+        self.mode = mode
+        ids = torch.tensor([camera_identity(c) for c in cameras], dtype=torch.long)
+        self.register_buffer("ids", ids, persistent=False)
+        if mode == "factorized":
+            # Shared parts let the two stereo images of a finger, or the three fingers' tactile
+            # images, share what they have in common.
+            self.modality = nn.Embedding(2, dim)
+            self.finger = nn.Embedding(len(FINGERS) + 1, dim)
+            self.side = nn.Embedding(len(STEREO_SIDES) + 1, dim)
+        elif mode == "per_camera":
+            self.camera = nn.Embedding(len(cameras), dim)
+        for emb in self.children():
+            nn.init.normal_(emb.weight, std=0.1)
+
+    def forward(self) -> Tensor | None:
+        """(N_cam, D) embeddings, or None for mode 'none'."""
+        if self.mode == "factorized":
+            return self.modality(self.ids[:, 0]) + self.finger(self.ids[:, 1]) + self.side(self.ids[:, 2])
+        if self.mode == "per_camera":
+            return self.camera.weight
+        return None
+
+
+class DextacAct(ACT):
+    """ACT network with batched cameras, camera embeddings and a joint-angle state token."""
+
+    def __init__(self, config: DextacActConfig):
+        # Build ACT without letting torchvision fetch weights; cached ones are loaded below.
+        weights_name = config.pretrained_backbone_weights
+        config.pretrained_backbone_weights = None
+        try:
+            super().__init__(config)
+        finally:
+            config.pretrained_backbone_weights = weights_name
+        self.backbone_pretrained = load_cached_backbone_weights(self.backbone, weights_name)
+        use_dtype_keeping_batchnorm(self.backbone)
+        drop_attention_weights(self)
+        use_cheap_mask_dropout(self)
+
+        dim = config.dim_model
+        self.register_buffer("state_index", torch.tensor(config.state_indices), persistent=False)
+        n_state = len(config.state_indices)
+        if config.use_vae:
+            self.vae_encoder_robot_state_input_proj = nn.Linear(n_state, dim)
+        self.encoder_robot_state_input_proj = nn.Linear(n_state, dim)
+        self.cameras = config.cameras
+        self.camera_embed = DextacCameraEmbedding(self.cameras, dim, config.camera_embedding)
+        # Only the input goes channels-last here (convs then run channels-last): channels-last weights
+        # would give Adam non-contiguous state that the checkpoint writer (safetensors) refuses.
+        self._img_pos_cache: dict[tuple, Tensor] = {}
+
+    def _image_pos_embed(self, fmap: Tensor) -> Tensor:
+        """(h*w, D) 2-D sinusoidal embedding of one feature map, cached per size/dtype/device."""
+        key = (fmap.shape[-2], fmap.shape[-1], fmap.dtype, fmap.device)
+        if key not in self._img_pos_cache:
+            pos = self.encoder_cam_feat_pos_embed(fmap[:1].float()).to(fmap.dtype)  # (1, D, h, w)
+            self._img_pos_cache[key] = einops.rearrange(pos, "1 d h w -> (h w) d")
+        return self._img_pos_cache[key]
+
+    def _latent(self, state: Tensor, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor | None, Tensor | None]:
+        batch_size = state.shape[0]
+        if not (self.config.use_vae and self.training and ACTION in batch):
+            zeros = torch.zeros(batch_size, self.config.latent_dim, dtype=state.dtype, device=state.device)
+            return zeros, None, None
+        # VAE encoder over [cls, state, a_t..a_t+k] (as ACT): q_phi(z | s_t, a_t:t+k) of eq. 5.
+        cls_embed = self.vae_encoder_cls_embed.weight.expand(batch_size, 1, -1)
+        state_embed = self.vae_encoder_robot_state_input_proj(state).unsqueeze(1)
+        action_embed = self.vae_encoder_action_input_proj(batch[ACTION])
+        tokens = torch.cat([cls_embed.to(action_embed.dtype), state_embed, action_embed], dim=1)
+        not_pad = torch.zeros(batch_size, 2, dtype=torch.bool, device=state.device)
+        key_padding_mask = torch.cat([not_pad, batch["action_is_pad"]], dim=1)
+        cls_out = self.vae_encoder(
+            tokens.transpose(0, 1),
+            pos_embed=self.vae_encoder_pos_enc.transpose(0, 1),
+            key_padding_mask=key_padding_mask,
+        )[0]
+        params = self.vae_encoder_latent_output_proj(cls_out).float()
+        mu = params[:, : self.config.latent_dim]
+        log_sigma_x2 = params[:, self.config.latent_dim :]
+        latent = mu + log_sigma_x2.div(2).exp() * torch.randn_like(mu)
+        return latent, mu, log_sigma_x2
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, tuple[Tensor | None, Tensor | None]]:
+        """batch: OBS_STATE (B, 20) normalized, OBS_IMAGE_STACK (B, N_cam, 3, H, W) normalized, and in
+        training ACTION (B, chunk, 20) + action_is_pad (B, chunk). Returns the (B, chunk, 20) float32
+        normalized action chunk and the latent's (mu, 2 log sigma)."""
+        cfg = self.config
+        use_autocast = self.training and cfg.cpu_bf16_autocast and batch[OBS_STATE].device.type == "cpu"
+        ctx = torch.autocast("cpu", dtype=torch.bfloat16) if use_autocast else nullcontext()
+        with ctx:
+            return self._forward(batch)
+
+    def _forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, tuple[Tensor | None, Tensor | None]]:
+        cfg = self.config
+        state = batch[OBS_STATE].index_select(-1, self.state_index)
+        images = batch[OBS_IMAGE_STACK]
+        batch_size, n_cam = images.shape[:2]
+        dtype = self.encoder_latent_input_proj.weight.dtype
+        latent, mu, log_sigma_x2 = self._latent(state, batch)
+
+        tokens_1d = torch.stack(
+            [self.encoder_latent_input_proj(latent.to(dtype)), self.encoder_robot_state_input_proj(state)]
+        )  # (2, B, D)
+        pos_1d = self.encoder_1d_feature_pos_embed.weight.unsqueeze(1)  # (2, 1, D)
+
+        # All cameras in one backbone call: one big conv batch is much faster on CPU than N small ones.
+        flat = images.flatten(0, 1)
+        if cfg.channels_last:
+            flat = flat.contiguous(memory_format=torch.channels_last)
+        fmap = self.encoder_img_feat_input_proj(self.backbone(flat)["feature_map"])  # (B*N, D, h, w)
+        pos_img = self._image_pos_embed(fmap)  # (h*w, D)
+        hw = pos_img.shape[0]
+        cam_tokens = einops.rearrange(fmap, "(b n) d h w -> n (h w) b d", b=batch_size, n=n_cam)
+        cam_embed = self.camera_embed()
+        if cam_embed is not None:
+            cam_tokens = cam_tokens + cam_embed.to(cam_tokens.dtype)[:, None, None, :]
+        cam_tokens = cam_tokens.reshape(n_cam * hw, batch_size, -1)
+        pos_img = pos_img.repeat(n_cam, 1).unsqueeze(1)  # (N*h*w, 1, D)
+
+        encoder_in = torch.cat([tokens_1d.to(cam_tokens.dtype), cam_tokens], dim=0)
+        encoder_pos = torch.cat([pos_1d.to(pos_img.dtype), pos_img], dim=0)
+        encoder_out = self.encoder(encoder_in, pos_embed=encoder_pos)
+        decoder_in = torch.zeros(
+            cfg.chunk_size, batch_size, cfg.dim_model, dtype=encoder_out.dtype, device=encoder_out.device
+        )
+        decoder_out = self.decoder(
+            decoder_in,
+            encoder_out,
+            encoder_pos_embed=encoder_pos,
+            decoder_pos_embed=self.decoder_pos_embed.weight.unsqueeze(1),
+        )
+        actions = self.action_head(decoder_out.transpose(0, 1))
+        return actions.float(), (mu, log_sigma_x2)
+
+
+def fold_frozen_batchnorm(module: nn.Module) -> int:
+    """Fold every FrozenBatchNorm2d that directly follows a bias-free Conv2d (ResNet conv/bn pairs)
+    into the conv's weight and bias, in place. Returns how many were folded."""
+    folded = 0
+    children = list(module.named_children())
+    for (_, prev), (name, child) in zip(children, children[1:], strict=False):
+        if isinstance(child, FrozenBatchNorm2d) and isinstance(prev, nn.Conv2d):
+            scale = child.weight * (child.running_var + child.eps).rsqrt()
+            bias = child.bias - child.running_mean * scale
+            conv_bias = prev.bias if prev.bias is not None else torch.zeros_like(bias)
+            prev.weight.data.mul_(scale.view(-1, 1, 1, 1))
+            prev.bias = nn.Parameter(conv_bias * scale + bias)
+            setattr(module, name, nn.Identity())
+            folded += 1
+    for child in module.children():
+        folded += fold_frozen_batchnorm(child)
+    return folded
+
+
+class DextacActPolicy(ACTPolicy):
+    """DexTac contact-aware ACT (paper Sec. III-C): action chunks of [Δq, F_d, C_d], loss eq. 5."""
+
+    config_class = DextacActConfig
+    name = "dextac_act"
+
+    def __init__(self, config: DextacActConfig, dataset_meta=None, **kwargs):
+        PreTrainedPolicy.__init__(self, config)
+        config.validate_features()
+        if dataset_meta is not None and getattr(dataset_meta, "stats", None) is not None:
+            # lerobot-train hands ``dataset.meta.stats`` to the processors, also as an override when
+            # fine-tuning from --policy.path; its action stats describe absolute joint positions.
+            # Replace them in place by the stats of this policy's [Δq, F, CoP] targets so every path
+            # normalizes the targets the same way.
+            from .processor_dextac_act import dextac_action_stats
+
+            dataset_meta.stats[ACTION] = dextac_action_stats(config, dataset_meta.stats, dataset_meta)[ACTION]
+        self.config = config
+        self.model = DextacAct(config)
+        self.register_buffer(
+            "loss_weights", torch.tensor(config.action_loss_weights, dtype=torch.float32), persistent=False
+        )
+        if config.temporal_ensemble_coeff is not None:
+            self.temporal_ensembler = ACTTemporalEnsembler(config.temporal_ensemble_coeff, config.chunk_size)
+        # The frozen inference copy is kept out of the module tree so it is never saved or trained.
+        self.__dict__["_fast_model"] = None
+        self.__dict__["_fast_key"] = None
+        self.reset()
+
+    # ---- batches ---------------------------------------------------------------------------
+    def _model_batch(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        batch = dict(batch)  # shallow copy: the caller's dict is left as it was
+        missing = [image_key(c) for c in self.config.cameras if image_key(c) not in batch]
+        if missing:
+            raise KeyError(f"dextac_act batch lacks {missing}; it reads {list(self.config.image_features)}")
+        batch[OBS_IMAGE_STACK] = torch.stack([batch[image_key(c)] for c in self.config.cameras], dim=1)
+        return batch
+
+    # ---- training ----------------------------------------------------------------------------
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        """Eq. 5: masked L1 over the chunk (per-group weighted) + kl_weight * KL."""
+        batch = self._model_batch(batch)
+        actions_hat, (mu, log_sigma_x2) = self.model(batch)
+        abs_err = (actions_hat - batch[ACTION]).abs()  # (B, chunk, 20), normalized units
+        valid = (~batch["action_is_pad"]).unsqueeze(-1).to(abs_err.dtype)
+        n_valid = valid.sum().clamp_min(1)
+        per_dim = (abs_err * valid).sum(dim=(0, 1)) / n_valid  # (20,)
+        l1_loss = (per_dim * self.loss_weights).sum() / self.loss_weights.sum()
+        loss_dict = {"l1_loss": l1_loss.item()}
+        for group in ACTION_GROUPS:
+            loss_dict[f"l1_{group}"] = per_dim[self.config.action_group_slices[group]].mean().item()
+        loss = l1_loss
+        if self.config.use_vae and mu is not None:
+            kld = (-0.5 * (1 + log_sigma_x2 - mu.pow(2) - log_sigma_x2.exp())).sum(-1).mean()
+            loss_dict["kld_loss"] = kld.item()
+            loss = l1_loss + self.config.kl_weight * kld
+        return loss, loss_dict
+
+    # ---- inference ---------------------------------------------------------------------------
+    def _weights_key(self) -> tuple:
+        # In-place updates (optimizer steps, load_state_dict) bump _version; moves change data_ptr.
+        tensors = itertools.chain(self.model.parameters(), self.model.buffers())
+        return tuple((t.data_ptr(), t._version) for t in tensors)
+
+    def _inference_model(self) -> nn.Module:
+        if not self.config.fast_inference:
+            return self.model
+        key = self._weights_key()
+        if self._fast_model is None or self._fast_key != key:
+            fast = copy.deepcopy(self.model).eval()
+            fold_frozen_batchnorm(fast.backbone)
+            fast.to(dtype=getattr(torch, self.config.inference_dtype))
+            if self.config.channels_last:
+                fast.backbone.to(memory_format=torch.channels_last)
+            fast.requires_grad_(False)
+            fast._img_pos_cache = {}
+            self.__dict__["_fast_model"] = fast
+            self.__dict__["_fast_key"] = key
+        return self._fast_model
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
+        """(B, chunk, 20) normalized [Δq, F_d, C_d] chunk (the postprocessor turns Δq back into joint
+        positions anchored at this observation's joint angles)."""
+        self.eval()
+        batch = self._model_batch(batch)
+        model = self._inference_model()
+        if model is self.model:
+            return model(batch)[0]
+        dtype = next(model.parameters()).dtype
+        model_batch = {OBS_STATE: batch[OBS_STATE].to(dtype), OBS_IMAGE_STACK: batch[OBS_IMAGE_STACK].to(dtype)}
+        return model(model_batch)[0]
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor]) -> Tensor:
+        if self.config.temporal_ensemble_coeff is not None and self.config.delta_q_actions:
+            # Chunks predicted at different ticks hold Δq relative to different joint angles: they can
+            # only be averaged after conversion to absolute positions, i.e. after the postprocessor.
+            raise NotImplementedError(
+                "temporal ensembling of relative Δq chunks cannot run inside select_action; use "
+                "lerobot_dextac.policies.dextac_act.DextacActionScheduler (ensembles absolute chunks)"
+            )
+        return super().select_action(batch)
+
+
+class DextacActionScheduler:
+    """Runs a dextac_act policy at control rate with its processors: predicts a chunk, converts it to
+    absolute joint positions (+F_d, C_d) with the postprocessor, then serves it action by action
+    (queue of ``n_action_steps``) or through ACT's temporal ensembler, in absolute units."""
+
+    def __init__(self, policy: DextacActPolicy, preprocessor, postprocessor):
+        self.policy = policy
+        self.preprocessor = preprocessor
+        self.postprocessor = postprocessor
+        cfg = policy.config
+        self.ensembler = (
+            ACTTemporalEnsembler(cfg.temporal_ensemble_coeff, cfg.chunk_size)
+            if cfg.temporal_ensemble_coeff is not None
+            else None
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        self.policy.reset()
+        self.preprocessor.reset()
+        self.postprocessor.reset()
+        self._queue: list[Tensor] = []
+        if self.ensembler is not None:
+            self.ensembler.reset()
+
+    def predict_chunk(self, observation: dict) -> Tensor:
+        """(B, chunk, 20) absolute chunk [q (rad), F (N), CoP (mm)] for one observation."""
+        chunk = self.policy.predict_action_chunk(self.preprocessor(observation))
+        return self.postprocessor(chunk)
+
+    def step(self, observation: dict) -> Tensor:
+        """(B, 20) action for this tick."""
+        if self.ensembler is not None:
+            return self.ensembler.update(self.predict_chunk(observation))
+        if not self._queue:
+            chunk = self.predict_chunk(observation)[:, : self.policy.config.n_action_steps]
+            self._queue = list(chunk.transpose(0, 1))
+        return self._queue.pop(0)
+
+
+__all__ = [
+    "DextacAct",
+    "DextacActPolicy",
+    "DextacActionScheduler",
+    "DextacCameraEmbedding",
+    "fold_frozen_batchnorm",
+    "load_cached_backbone_weights",
+]

@@ -1,0 +1,223 @@
+"""Processors of ``dextac_act``: the dataset keeps absolute taught joint positions; the policy
+trains on Δq = q_action - q_t (q_t: joint angles of the observation the chunk is predicted from).
+
+Pre:  rename -> batch -> Δq (LeRobot's RelativeActionsProcessorStep, joints only) -> device ->
+      normalize (action stats are Δq/F/CoP stats computed here from the dataset, group-pooled).
+Post: unnormalize -> absolute joint positions (anchored at the chunk's observation) -> cpu.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from lerobot.lerobot_types import EnvTransition, TransitionKey
+from lerobot.processor import (
+    AbsoluteActionsProcessorStep,
+    ProcessorStepRegistry,
+    RelativeActionsProcessorStep,
+)
+from lerobot.processor.factory import make_default_policy_processor_steps, make_policy_processor_pipelines
+from lerobot.processor.relative_action_processor import to_absolute_actions
+from lerobot.utils.constants import ACTION, OBS_STATE
+
+from lerobot_dextac.features import ACTION_KEYS, JOINT_SLICE
+
+from .configuration_dextac_act import DextacActConfig, DextacFeatureError
+
+logger = logging.getLogger(__name__)
+
+# Key in stats[ACTION] saying the action stats describe the policy's [Δq, F, CoP] targets (not
+# absolute q); its value is the config signature they were computed for.
+DEXTAC_ACTION_STATS_MARKER = "dextac_relative_chunk"
+
+
+def load_state_action_episodes(dataset_root: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(state (N, 20), action (N, 20), episode_index (N,)) of a LeRobotDataset v3 on disk, frame order."""
+    import pyarrow.dataset as pads
+
+    data_dir = Path(dataset_root) / "data"
+    if not data_dir.is_dir():
+        raise DextacFeatureError(f"no data/ folder under dataset root {dataset_root}")
+    table = pads.dataset(str(data_dir), format="parquet").to_table(
+        columns=[OBS_STATE, ACTION, "episode_index", "index"]
+    )
+    order = np.argsort(table.column("index").to_numpy())
+    state = np.stack(table.column(OBS_STATE).to_numpy(zero_copy_only=False)).astype(np.float64)[order]
+    action = np.stack(table.column(ACTION).to_numpy(zero_copy_only=False)).astype(np.float64)[order]
+    episodes = table.column("episode_index").to_numpy()[order]
+    return state, action, episodes
+
+
+def compute_chunk_action_stats(
+    state: np.ndarray,
+    action: np.ndarray,
+    episodes: np.ndarray,
+    chunk_size: int,
+    relative_mask: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """Mean/std/min/max of the training targets a_{t+k} - mask * s_t over every frame t and chunk
+    offset k < chunk_size that stays inside t's episode (short episodes included)."""
+    n, dim = action.shape
+    offset = state[:, :dim] * relative_mask[None, :]
+    total = np.zeros(dim)
+    total_sq = np.zeros(dim)
+    lo = np.full(dim, np.inf)
+    hi = np.full(dim, -np.inf)
+    count = 0
+    for k in range(min(chunk_size, n)):
+        same_episode = episodes[k:] == episodes[: n - k]
+        if not same_episode.any():
+            continue
+        target = (action[k:] - offset[: n - k])[same_episode]
+        total += target.sum(0)
+        total_sq += (target**2).sum(0)
+        lo = np.minimum(lo, target.min(0))
+        hi = np.maximum(hi, target.max(0))
+        count += len(target)
+    if count == 0:
+        raise DextacFeatureError("dataset has no frames: cannot compute action statistics")
+    mean = total / count
+    std = np.sqrt(np.maximum(total_sq / count - mean**2, 0.0))
+    return {"mean": mean, "std": std, "min": lo, "max": hi, "count": np.array([count])}
+
+
+def pool_group_scale(stats: dict[str, np.ndarray], group_slices: dict[str, slice]) -> dict[str, np.ndarray]:
+    """Replace each group's per-dim std by the group's pooled std sqrt(mean_i std_i^2) (means stay
+    per dim): a finger that rarely touches keeps the scale of the others instead of ~0."""
+    std = stats["std"].copy()
+    for sl in group_slices.values():
+        std[sl] = np.sqrt(np.mean(std[sl] ** 2))
+    return {**stats, "std": std}
+
+
+def _stats_signature(config: DextacActConfig) -> np.ndarray:
+    """What the target stats depend on: chunk size, relative joints, scale mode."""
+    return np.array(
+        [config.chunk_size, float(config.delta_q_actions), float(config.action_scale == "group")],
+        np.float32,
+    )
+
+
+def dextac_action_stats(
+    config: DextacActConfig,
+    dataset_stats: dict[str, dict[str, Any]] | None,
+    dataset_meta: Any | None,
+) -> dict[str, dict[str, Any]] | None:
+    """Dataset stats with stats[ACTION] replaced by those of the policy's targets ([Δq, F, CoP] per
+    chunk) and, for ``action_scale='group'``, group-pooled scales."""
+    if dataset_stats is None and dataset_meta is None:
+        return None
+    stats = {k: dict(v) for k, v in (dataset_stats or getattr(dataset_meta, "stats", None) or {}).items()}
+    signature = _stats_signature(config)
+    if ACTION in stats and DEXTAC_ACTION_STATS_MARKER in stats[ACTION]:
+        if np.array_equal(np.asarray(stats[ACTION][DEXTAC_ACTION_STATS_MARKER]), signature):
+            return stats  # already this config's target stats (e.g. set by the policy's __init__)
+    if dataset_meta is None or getattr(dataset_meta, "root", None) is None:
+        raise DextacFeatureError(
+            "dextac_act needs the dataset (dataset_meta with a root) to compute the statistics of its "
+            "[Δq, F, CoP] targets: the dataset's own action stats describe absolute joint positions"
+        )
+    state, action, episodes = load_state_action_episodes(dataset_meta.root)
+    mask = np.zeros(action.shape[1])
+    if config.delta_q_actions:
+        mask[JOINT_SLICE] = 1.0
+    target = compute_chunk_action_stats(state, action, episodes, config.chunk_size, mask)
+    if config.action_scale == "group":
+        target = pool_group_scale(target, config.action_group_slices)
+    target = {k: v.astype(np.float32) for k, v in target.items()}
+    target[DEXTAC_ACTION_STATS_MARKER] = signature
+    stats[ACTION] = target
+    logger.info(
+        "dextac_act: action target stats over %d chunk frames (relative joints=%s, scale=%s): std Δq "
+        "%.4g rad, F %.4g N, CoP %.4g mm",
+        int(target["count"][0]),
+        config.delta_q_actions,
+        config.action_scale,
+        float(target["std"][config.action_group_slices["delta_q"]].mean()),
+        float(target["std"][config.action_group_slices["force"]].mean()),
+        float(target["std"][config.action_group_slices["cop"]].mean()),
+    )
+    return stats
+
+
+@ProcessorStepRegistry.register("dextac_absolute_joint_actions")
+@dataclass
+class DextacAbsoluteJointActionsStep(AbsoluteActionsProcessorStep):
+    """Δq -> absolute joint positions, anchored at the joint angles of the observation the chunk was
+    predicted from.
+
+    A whole chunk (B, chunk, 20) is anchored at the latest observation. Single actions (B, 20), one per
+    tick as ``select_action`` hands them out, keep the anchor of the tick that started the chunk:
+    ``chunk_period`` (= n_action_steps) ticks per chunk, counted from ``reset()``. LeRobot's own step
+    re-anchors every tick, which makes the targets drift through a chunk.
+    """
+
+    chunk_period: int = 1
+    _tick: int = field(default=0, init=False, repr=False)
+    _anchor: torch.Tensor | None = field(default=None, init=False, repr=False)
+
+    def __call__(self, transition: EnvTransition) -> EnvTransition:
+        if not self.enabled:
+            return transition
+        if self.relative_step is None or self.relative_step.get_cached_state() is None:
+            raise RuntimeError(
+                "dextac_act postprocessor needs the joint angles of the observation: run the "
+                "preprocessor on that observation first"
+            )
+        action = transition.get(TransitionKey.ACTION)
+        if action is None:
+            return transition
+        state = self.relative_step.get_cached_state()
+        if action.ndim == 3:
+            anchor = state
+        else:
+            if self._anchor is None or self._tick % max(self.chunk_period, 1) == 0:
+                self._anchor = state
+            anchor = self._anchor
+            self._tick += 1
+        new_transition = transition.copy()
+        mask = self.relative_step._build_mask(action.shape[-1])
+        new_transition[TransitionKey.ACTION] = to_absolute_actions(action, anchor, mask)
+        return new_transition
+
+    def reset(self) -> None:
+        self._tick = 0
+        self._anchor = None
+
+    def get_config(self) -> dict[str, Any]:
+        return {"enabled": self.enabled, "chunk_period": self.chunk_period}
+
+
+def make_dextac_act_pre_post_processors(
+    config: DextacActConfig,
+    dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
+    dataset_meta: Any | None = None,
+):
+    """Pre/post processor pipelines of dextac_act (LeRobot naming convention for the factory).
+
+    ``dataset_meta`` (LeRobotDatasetMetadata) is needed to compute the Δq target statistics; when not
+    given, the metadata that ``make_policy`` attached to the config is used.
+    """
+    meta = dataset_meta if dataset_meta is not None else getattr(config, "_runtime_dataset_meta", None)
+    stats = dextac_action_stats(config, dataset_stats, meta)
+    steps = make_default_policy_processor_steps(config, stats, normalizer_device=config.device)
+    relative = RelativeActionsProcessorStep(
+        enabled=config.delta_q_actions,
+        exclude_joints=list(config.relative_exclude_joints),
+        action_names=list(config.action_feature_names or ACTION_KEYS),
+    )
+    absolute = DextacAbsoluteJointActionsStep(
+        enabled=config.delta_q_actions,
+        relative_step=relative,
+        chunk_period=1 if config.temporal_ensemble_coeff is not None else config.n_action_steps,
+    )
+    return make_policy_processor_pipelines(
+        input_steps=[steps.rename_observations, steps.add_batch_dim, relative, steps.to_device, steps.normalize],
+        output_steps=[steps.unnormalize, absolute, steps.to_cpu],
+    )

@@ -1,0 +1,113 @@
+"""Δq representation: datasets keep absolute joint positions, the policy trains on Δq."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from lerobot.lerobot_types import TransitionKey
+from lerobot.processor.converters import create_transition
+from lerobot.utils.constants import ACTION, OBS_STATE
+
+from lerobot_dextac.features import COP_SLICE, FORCE_SLICE, JOINT_SLICE
+from lerobot_dextac.policies.dextac_act.processor_dextac_act import (
+    DEXTAC_ACTION_STATS_MARKER,
+    compute_chunk_action_stats,
+    load_state_action_episodes,
+)
+
+from dextac_policy_helpers import build, first_batch
+
+
+def test_action_stats_are_delta_q_stats(dextac_dataset):
+    policy, pre, _ = build(dextac_dataset, action_scale="per_dim")
+    norm = next(s for s in pre.steps if type(s).__name__ == "NormalizerProcessorStep")
+    action_stats = {k: np.asarray(v) for k, v in norm.stats[ACTION].items()}
+    assert DEXTAC_ACTION_STATS_MARKER in action_stats
+    state, action, episodes = load_state_action_episodes(dextac_dataset.root)
+    mask = np.zeros(20)
+    mask[JOINT_SLICE] = 1
+    expected = compute_chunk_action_stats(state, action, episodes, policy.config.chunk_size, mask)
+    np.testing.assert_allclose(action_stats["mean"], expected["mean"], rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(action_stats["std"], expected["std"], rtol=1e-4, atol=1e-6)
+    # Δq is small next to the absolute joint positions of the dataset's own stats.
+    absolute_mean = action[:, JOINT_SLICE].mean(0)
+    # lerobot-train passes dataset.meta.stats to the processors (also when fine-tuning from
+    # --policy.path): the policy has put its target stats there.
+    assert DEXTAC_ACTION_STATS_MARKER in dextac_dataset.meta.stats[ACTION]
+    assert np.abs(action_stats["mean"][JOINT_SLICE]).max() < 0.5 * np.abs(absolute_mean).min()
+    # Force / CoP stay absolute (measured values).
+    np.testing.assert_allclose(action_stats["mean"][FORCE_SLICE], action[:, FORCE_SLICE].mean(0), rtol=0.2)
+
+
+def test_group_scale_pools_std(dextac_dataset):
+    _, pre, _ = build(dextac_dataset, action_scale="group")
+    norm = next(s for s in pre.steps if type(s).__name__ == "NormalizerProcessorStep")
+    std = np.asarray(norm.stats[ACTION]["std"])
+    for sl in (JOINT_SLICE, FORCE_SLICE, COP_SLICE):
+        assert np.allclose(std[sl], std[sl][0])
+
+
+def test_preprocessor_makes_delta_q_and_postprocessor_undoes_it(dextac_dataset):
+    policy, pre, post = build(dextac_dataset)
+    batch = first_batch(dextac_dataset, policy.config)
+    q_t = batch[OBS_STATE][:, JOINT_SLICE].clone()
+    absolute = batch[ACTION].clone()
+    processed = pre(dict(batch))
+    # The training target, unnormalized, is Δq = q_action - q_t for the joints, F/CoP as measured.
+    unnormalize = next(s for s in post.steps if type(s).__name__ == "UnnormalizerProcessorStep")
+    target = unnormalize(create_transition(action=processed[ACTION]))[TransitionKey.ACTION]
+    torch.testing.assert_close(target[..., JOINT_SLICE], absolute[..., JOINT_SLICE] - q_t[:, None, :], atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(target[..., FORCE_SLICE], absolute[..., FORCE_SLICE], atol=1e-4, rtol=1e-4)
+    # The full postprocessor gives the dataset's absolute joint positions back.
+    torch.testing.assert_close(post(processed[ACTION]), absolute, atol=1e-4, rtol=1e-4)
+
+
+def test_per_tick_actions_keep_the_anchor_of_their_chunk(dextac_dataset):
+    """select_action hands out one action per tick; each must be anchored at the joint angles of the
+    tick that predicted its chunk, not at the current ones."""
+    policy, pre, post = build(dextac_dataset, n_action_steps=4)
+    batch = first_batch(dextac_dataset, policy.config, batch_size=1)
+    obs = {k: v for k, v in batch.items() if k.startswith("observation.")}
+    policy.reset()
+    pre.reset()
+    post.reset()
+    outputs, anchors = [], []
+    for tick in range(6):
+        tick_obs = dict(obs)
+        tick_obs[OBS_STATE] = obs[OBS_STATE].clone()
+        tick_obs[OBS_STATE][:, JOINT_SLICE] += 0.1 * tick  # the hand moves
+        anchors.append(tick_obs[OBS_STATE][:, JOINT_SLICE])
+        outputs.append(post(policy.select_action(pre(tick_obs))))
+    # Ticks 0-3 consume chunk 0 (anchor tick 0), ticks 4-5 chunk 1 (anchor tick 4). Re-run the two
+    # chunks in one piece to get the reference.
+    with torch.no_grad():
+        ref = []
+        for start in (0, 4):
+            tick_obs = dict(obs)
+            tick_obs[OBS_STATE] = obs[OBS_STATE].clone()
+            tick_obs[OBS_STATE][:, JOINT_SLICE] += 0.1 * start
+            ref.append(post(policy.predict_action_chunk(pre(tick_obs))))
+    for tick, out in enumerate(outputs):
+        chunk, k = (0, tick) if tick < 4 else (1, tick - 4)
+        torch.testing.assert_close(out, ref[chunk][:, k], atol=1e-5, rtol=1e-5)
+    # A per-tick re-anchoring would have shifted tick 3 by 0.3 rad.
+    assert not torch.allclose(outputs[3][:, JOINT_SLICE], ref[0][:, 3, JOINT_SLICE] + 0.3, atol=1e-3)
+
+
+def test_temporal_ensembling_of_relative_chunks_is_explicit(dextac_dataset):
+    from lerobot_dextac.policies.dextac_act import DextacActionScheduler
+
+    policy, pre, post = build(dextac_dataset, n_action_steps=1, temporal_ensemble_coeff=0.01)
+    batch = first_batch(dextac_dataset, policy.config, batch_size=1)
+    obs = {k: v for k, v in batch.items() if k.startswith("observation.")}
+    with pytest.raises(NotImplementedError, match="DextacActionScheduler"):
+        policy.select_action(pre(obs))
+    scheduler = DextacActionScheduler(policy, pre, post)
+    first = scheduler.step(obs)
+    assert first.shape == (1, 20)
+    # First tick of an ensemble = first action of the absolute chunk.
+    scheduler.reset()
+    chunk = scheduler.predict_chunk(obs)
+    torch.testing.assert_close(first, chunk[:, 0], atol=1e-5, rtol=1e-5)

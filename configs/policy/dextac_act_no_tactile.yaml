@@ -10,5 +10,5 @@ policy:
   device: cpu
   push_to_hub: false
 batch_size: 8
-steps: 100000
-save_freq: 10000
+steps: 2000  # the paper trains for 2k gradient steps
+save_freq: 1000

@@ -1,0 +1,42 @@
+"""The column-first chunk query returns exactly what LeRobot's own query returns, much faster."""
+
+import time
+
+import pytest
+import torch
+
+
+@pytest.fixture(scope="module")
+def image_dataset(tmp_path_factory):
+    from lerobot_dextac.scripts import demos
+
+    root = tmp_path_factory.mktemp("dq")
+    assert demos.main(["--sizes", "30", "--episodes", "1", "--root", str(root), "--image-hw", "48", "64",
+                       "--max-frames", "60"]) == 0
+    return root / "dextac_30ml"
+
+
+def test_same_values_and_faster(image_dataset):
+    from lerobot.datasets.dataset_reader import DatasetReader
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_dextac.datasets import delta_query
+
+    fps = 30
+    ds = LeRobotDataset("local/dextac_30ml", root=image_dataset,
+                        delta_timestamps={"action": [i / fps for i in range(40)], "observation.state": [0.0]})
+    reader_cls = DatasetReader
+    original = getattr(reader_cls, "_query_hf_dataset_lerobot", reader_cls._query_hf_dataset)
+    assert delta_query.install() and delta_query.install()  # idempotent
+    reader = ds.reader if hasattr(ds, "reader") else next(v for v in vars(ds).values() if isinstance(v, reader_cls))
+    query = {"action": list(range(5, 45)), "observation.state": [7]}
+    t0 = time.perf_counter()
+    theirs = original(reader, query)
+    t1 = time.perf_counter()
+    ours = reader._query_hf_dataset(query)
+    t2 = time.perf_counter()
+    for key in query:
+        assert torch.equal(theirs[key], ours[key])
+    assert (t2 - t1) < (t1 - t0)
+    item = ds[10]
+    assert item["action"].shape == (40, 20)

@@ -2,6 +2,8 @@
 # Both create the venv from pyproject.toml on first use (python3 resolves to 3.12 via .python-version).
 VENV ?= .venv
 PY := $(VENV)/bin/python
+# python3.12 where it exists (pyenv shim or system), else python3 (resolved by .python-version).
+PYTHON ?= $(shell command -v python3.12 2>/dev/null || command -v python3)
 export MUJOCO_GL ?= egl
 export HF_HUB_OFFLINE ?= 1
 DEMO_DIR ?= outputs/demo
@@ -9,7 +11,8 @@ DEMO_DIR ?= outputs/demo
 .PHONY: install test test-fast demo check bench clean
 
 $(VENV)/.installed: pyproject.toml
-	python3 -m venv $(VENV)
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else "lerobot_dextac needs Python >= 3.12; $(PYTHON) is " + sys.version.split()[0])'
+	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $@

@@ -53,7 +53,7 @@ def _policies(args):
     torch.manual_seed(0)
     stock = ACTPolicy(ACTConfig(**common))
     torch.manual_seed(0)
-    dextac = DextacActPolicy(DextacActConfig(**common))
+    dextac = DextacActPolicy(DextacActConfig(**common, image_hw=hw))
     assert isinstance(inputs, dict) and all(isinstance(f, PolicyFeature) for f in inputs.values())
     n_cam = sum(f.type is FeatureType.VISUAL for f in inputs.values())
     return {"stock_act": stock, "dextac_act": dextac}, inputs, hw, n_cam
@@ -138,24 +138,18 @@ def run_policy_bench(args) -> dict:
         res[f"policy.{name}.chunk_ms_batch1"] = 1000 * statistics.median(wall)
         res[f"policy.{name}.chunk_ms_batch1_min"] = 1000 * min(wall)
         res[f"policy.{name}.chunk_cpu_ms_batch1"] = 1000 * statistics.median(cpu)
-    res["policy.train_speedup_vs_act"] = (
-        res["policy.dextac_act.train_samples_per_s"] / res["policy.stock_act.train_samples_per_s"]
-    )
-    res["policy.train_speedup_vs_act_cpu_time"] = (
-        res["policy.dextac_act.train_samples_per_cpu_s"] / res["policy.stock_act.train_samples_per_cpu_s"]
-    )
-    res["policy.train_speedup_vs_act_best"] = (
-        res["policy.dextac_act.train_samples_per_s_best"] / res["policy.stock_act.train_samples_per_s_best"]
-    )
-    res["policy.chunk_speedup_vs_act_best"] = (
-        res["policy.stock_act.chunk_ms_batch1_min"] / res["policy.dextac_act.chunk_ms_batch1_min"]
-    )
-    res["policy.chunk_speedup_vs_act"] = (
-        res["policy.stock_act.chunk_ms_batch1"] / res["policy.dextac_act.chunk_ms_batch1"]
-    )
-    res["policy.chunk_speedup_vs_act_cpu_time"] = (
-        res["policy.stock_act.chunk_cpu_ms_batch1"] / res["policy.dextac_act.chunk_cpu_ms_batch1"]
-    )
+    # Ratios > 1 mean dextac_act is faster: training as samples/s ours / theirs, chunks as ms theirs / ours.
+    ratios = {
+        "train_speedup_vs_act": ("train_samples_per_s", True),
+        "train_speedup_vs_act_cpu_time": ("train_samples_per_cpu_s", True),
+        "train_speedup_vs_act_best": ("train_samples_per_s_best", True),
+        "chunk_speedup_vs_act_best": ("chunk_ms_batch1_min", False),
+        "chunk_speedup_vs_act": ("chunk_ms_batch1", False),
+        "chunk_speedup_vs_act_cpu_time": ("chunk_cpu_ms_batch1", False),
+    }
+    for name, (metric, higher_is_faster) in ratios.items():
+        ours, theirs = res[f"policy.dextac_act.{metric}"], res[f"policy.stock_act.{metric}"]
+        res[f"policy.{name}"] = ours / theirs if higher_is_faster else theirs / ours
     res["policy.load_avg_1min_before_after"] = f"{load_before:.2f} / {load_after:.2f}"
     res["policy.fast_inference_max_abs_dev_normalized"] = float((fast_chunk - ref_chunk).abs().max())
     res["policy.target_train_2x_met"] = bool(res["policy.train_speedup_vs_act"] >= 2.0)

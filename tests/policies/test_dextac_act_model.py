@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 import torch
 
 from lerobot.policies.factory import make_pre_post_processors
-from lerobot.utils.constants import ACTION, OBS_STATE
+from lerobot.utils.constants import OBS_STATE
 
 from lerobot_dextac.features import FORCE_SLICE, JOINT_SLICE, TACTILE_CAMERAS
 from lerobot_dextac.policies.dextac_act import DextacActPolicy

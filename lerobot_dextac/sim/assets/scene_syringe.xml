@@ -1,16 +1,19 @@
 <!--
   DexTac syringe-injection scene: the GX11 hand palm-up on a stand, a fixed RGB camera beside it.
   The syringe (size-dependent) is added by lerobot_dextac/sim/scene.py through mujoco.MjSpec.
-  Timestep 1/480 s = 16 physics substeps per 30 Hz control step.
+  Timestep 1/480 s = 16 physics substeps per 30 Hz control step. No noslip pass: the syringe's joints
+  carry hard stiction (scene.py) and the fingertips press, so the creep noslip removes does not decide
+  outcomes here; dropping it cut the step from 1.76 to 1.33 ms with the same check table shape.
+  Coarse sphere/capsule tessellation halves the software-GL render at 96x128.
 -->
 <mujoco model="dextac_syringe_scene">
   <include file="gx11_hand.xml"/>
 
   <option timestep="0.0020833333" integrator="implicitfast" cone="elliptic" impratio="10"
-          noslip_iterations="2" gravity="0 0 -9.81"/>
+          gravity="0 0 -9.81"/>
 
   <visual>
-    <quality offsamples="0" shadowsize="0"/>
+    <quality offsamples="0" shadowsize="0" numslices="12" numstacks="6" numquads="1"/>
     <global offwidth="640" offheight="480"/>
     <headlight ambient="0.45 0.45 0.45" diffuse="0.6 0.6 0.6" specular="0 0 0"/>
   </visual>

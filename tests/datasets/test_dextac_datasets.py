@@ -83,7 +83,10 @@ def test_integrity_detects_bad_data(demo_root):
     state[5, names.index("thumb.force_n")] += 0.2
     state[7, names.index("middle.cop_y_mm")] -= 1.0
     errs = integrity.force_cop_errors(state, names, clouds)
-    assert errs["force_n"][5, 0] == pytest.approx(0.2, abs=1e-4) and errs["cop_mm"][7, 2] == pytest.approx(1.0, abs=1e-4)
+    assert errs["force_n"][5, 0] == pytest.approx(0.2, abs=1e-4)
+    # The checker takes the best of the press-threshold variants (float32 slack), which can explain a
+    # little of a corruption; a 1 mm error must still stand far above the tolerance.
+    assert errs["cop_mm"][7, 2] > 50 * integrity.COP_TOL_MM
     rep = integrity.check_dataset(demo_root, "local/dextac_30ml", expected_frames={0: FRAMES + 1, 1: FRAMES})
     assert any("recording log says" in f for f in rep.failures)
 

@@ -13,11 +13,11 @@ from lerobot.robots.config import RobotConfig
 
 from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
 from lerobot_dextac.features import DEFAULT_IMAGE_HW, FPS
+from lerobot_dextac.sim.syringe import syringe_spec  # numpy only, no MuJoCo
 
 BACKENDS: tuple[str, ...] = ("sim", "real")
 MODES: tuple[str, ...] = ("teaching", "deployment")
 START_MODES: tuple[str, ...] = ("open", "grasped")
-SYRINGE_SIZES_ML: tuple[int, ...] = (20, 30, 50, 60)  # mirrors lerobot_dextac.sim.syringe (no MuJoCo import here)
 DEFAULT_WORLD_ID = "gx11"
 
 
@@ -79,8 +79,7 @@ class GexDextacConfig(RobotConfig):
             raise ValueError(f"unknown gex_dextac mode {self.mode!r}; allowed: {list(MODES)}")
         if self.start not in START_MODES:
             raise ValueError(f"unknown start {self.start!r}; allowed: {list(START_MODES)}")
-        if int(self.syringe_ml) not in SYRINGE_SIZES_ML:
-            raise ValueError(f"unknown syringe size {self.syringe_ml!r} mL; allowed: {list(SYRINGE_SIZES_ML)}")
+        syringe_spec(self.syringe_ml)  # ValueError naming the size and the allowed ones
         if self.fps != FPS:
             raise ValueError(f"gex_dextac runs at {FPS} Hz (one simulated control step per frame), got fps={self.fps}")
         if not self.world_id:

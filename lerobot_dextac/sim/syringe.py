@@ -82,7 +82,6 @@ NOMINAL_REST_FACE = np.array([0.0, 0.080, 0.080])  # thumb rest face centre at t
 POSE_RANGE_M = {"lateral": 0.004, "axial": 0.003, "normal": 0.003}
 ROLL_RANGE_RAD = np.radians(8.0)
 MAX_EXTRA_OFFSET_M = 0.012  # largest extra offset a caller may add (keeps the syringe reachable)
-MAX_EXTRA_YAW_RAD = np.radians(15.0)  # largest extra turn about the flange a caller may add
 
 
 @dataclass(frozen=True)
@@ -108,15 +107,11 @@ def _frame_from_axis(axis: np.ndarray, roll_rad: float) -> np.ndarray:
     return np.stack([x, y, z], axis=1)
 
 
-def sample_pose(
-    spec: SyringeSpec, seed: int, extra_offset_m: np.ndarray | None = None, extra_yaw_rad: float = 0.0
-) -> SyringePose:
+def sample_pose(spec: SyringeSpec, seed: int, extra_offset_m: np.ndarray | None = None) -> SyringePose:
     """The syringe pose of episode ``seed``: nominal pose plus a seeded uniform perturbation.
 
-    ``extra_offset_m`` (3,) adds a fixed offset in the base frame, ``extra_yaw_rad`` a turn of the
-    syringe about the flange centre (about the syringe frame's y axis, so the thumb rest moves sideways
-    along the flange's width by rest_gap * sin(yaw) while the flange stays under the fingers). The
-    physics check uses them to move the syringe away from where a demonstration had it.
+    ``extra_offset_m`` (3,) adds a fixed offset in the base frame (the physics check uses it to move the
+    syringe away from where a demonstration had it).
     """
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= int(seed) < 2**31:
         raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
@@ -136,14 +131,5 @@ def sample_pose(
                 f"extra syringe offset {extra_offset_m!r} must be a finite 3-vector of norm <= {MAX_EXTRA_OFFSET_M} m"
             )
         offset = offset + extra
-    if not np.isfinite(extra_yaw_rad) or abs(extra_yaw_rad) > MAX_EXTRA_YAW_RAD:
-        raise ValueError(
-            f"extra syringe yaw {extra_yaw_rad!r} rad must be finite with |yaw| <= {MAX_EXTRA_YAW_RAD:.3f} rad"
-        )
     origin = NOMINAL_REST_FACE + spec.rest_gap_m * NOMINAL_AXIS + offset
-    rotation = _frame_from_axis(NOMINAL_AXIS, roll)
-    if extra_yaw_rad:
-        c, s_ = np.cos(extra_yaw_rad), np.sin(extra_yaw_rad)
-        turn = np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])  # about the frame's own y axis
-        rotation = rotation @ turn
-    return SyringePose(origin_m=origin, rotation=rotation)
+    return SyringePose(origin_m=origin, rotation=_frame_from_axis(NOMINAL_AXIS, roll))

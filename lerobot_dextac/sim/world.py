@@ -8,7 +8,7 @@ it; in deployment mode the servos track joint targets with XL330-like gains and 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -18,7 +18,7 @@ from lerobot_dextac.robots.gex_dextac.backend import FingertipFrame, HandState
 from lerobot_dextac.sim.outcome import OutcomeMonitor
 from lerobot_dextac.sim.scene import build_model
 from lerobot_dextac.sim.syringe import SyringePose, sample_pose, syringe_spec
-from lerobot_dextac.tactile.biotip import DOME_RADIUS_MM, read_markers
+from lerobot_dextac.tactile.biotip import read_markers
 from lerobot_dextac.tactile.gel_model import GelModel, PadContact
 
 CONTROL_HZ = 30
@@ -44,7 +44,6 @@ class SimConfig:
     tactile_hw: tuple[int, int] = (96, 128)
     render_images: bool = True
     extra_syringe_offset_m: tuple[float, float, float] | None = None
-    extra_syringe_yaw_rad: float = 0.0
     max_episode_s: float = 15.0
 
     def validate(self) -> None:
@@ -64,7 +63,6 @@ class StepInfo:
     t_s: float
     unstable: bool = False
     reason: str = ""
-    extra: dict = field(default_factory=dict)
 
 
 class DextacSim:
@@ -89,9 +87,7 @@ class DextacSim:
                 raise ValueError(f"unknown start {start!r}; allowed: {list(START_MODES)}")
             self.config.start = start
         extra = self.config.extra_syringe_offset_m
-        self.pose: SyringePose = sample_pose(
-            self.spec, self.config.seed, None if extra is None else np.asarray(extra), self.config.extra_syringe_yaw_rad
-        )
+        self.pose: SyringePose = sample_pose(self.spec, self.config.seed, None if extra is None else np.asarray(extra))
         model = build_model(self.spec, self.pose)
         if self._renderer is not None and self.model is not None:
             self._renderer.close()
@@ -110,6 +106,7 @@ class DextacSim:
         self.tip_body = {f: m.body(f"{f}_tip").id for f in FINGERS}
         self.syringe_geoms = {m.geom(n).id for n in ("flange", "barrel", "thumb_rest", "rod")}
         self.plunger_geoms = {m.geom(n).id for n in ("thumb_rest", "rod")}
+        self.plunger_body = m.body("plunger").id
         self.plunger_qpos = m.jnt_qposadr[m.joint("plunger_slide").id]
         self.rail_qpos = m.jnt_qposadr[m.joint("syringe_rail").id]
         self.set_teaching(self.config.mode == "teaching")
@@ -135,7 +132,7 @@ class DextacSim:
     def thumb_offset_m(self) -> float:
         """Lateral distance of the thumb's dome centre from the plunger axis (m): beyond the thumb rest's
         radius the fingertip is no longer over the rest, it has slipped off it."""
-        bid = self.model.body("plunger").id
+        bid = self.plunger_body
         origin, axis = self.data.xpos[bid], self.data.xmat[bid].reshape(3, 3)[:, 2]
         rel = self.data.site_xpos[self.sensor_site["thumb"]] - origin
         return float(np.linalg.norm(rel - axis * (rel @ axis)))
@@ -199,10 +196,6 @@ class DextacSim:
         sid = self.sensor_site[finger]
         return self.data.site_xpos[sid].copy(), self.data.site_xmat[sid].reshape(3, 3).copy()
 
-    def apex_m(self, finger: str) -> np.ndarray:
-        pos, rot = self.sensor_frame(finger)
-        return pos + rot[:, 2] * DOME_RADIUS_MM / 1000.0
-
     def _pad_contacts(self) -> dict[str, list[PadContact]]:
         m, d = self.model, self.data
         out: dict[str, list[PadContact]] = {f: [] for f in FINGERS}
@@ -232,10 +225,6 @@ class DextacSim:
 
     def contacts(self) -> dict[str, list[PadContact]]:
         return self._last_contacts
-
-    def contact_force_n(self, finger: str) -> float:
-        """Ground truth: total normal contact force on a pad (N), for tests and the outcome monitor."""
-        return float(sum(-(c.force_on_pad_n @ c.normal_into_object) for c in self._last_contacts[finger]))
 
     def marker_clouds(self) -> dict[str, np.ndarray]:
         if self._markers_cache is None:

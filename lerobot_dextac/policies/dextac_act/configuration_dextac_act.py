@@ -38,6 +38,15 @@ ACTION_SCALE_MODES: tuple[str, ...] = ("group", "per_dim")
 CAMERA_EMBEDDING_MODES: tuple[str, ...] = ("factorized", "per_camera", "none")
 
 
+def _require_vector(features: dict, key: str, role: str, verb: str, names, note: str = "") -> None:
+    """``key`` must be among ``features`` as a vector of len(names) (else DextacFeatureError naming it)."""
+    if key not in features:
+        raise DextacFeatureError(f"no '{key}' {role} feature; dextac_act {verb} {list(names)}")
+    shape = tuple(features[key].shape)
+    if shape != (len(names),):
+        raise DextacFeatureError(f"'{key}' has shape {shape}; dextac_act needs ({len(names)},) = {list(names)}{note}")
+
+
 class DextacFeatureError(ValueError):
     """The dataset cannot feed the inputs/outputs this config asks for."""
 
@@ -194,20 +203,8 @@ class DextacActConfig(ACTConfig):
         """
         inputs = dict(self.input_features or {})
         outputs = dict(self.output_features or {})
-        if ACTION not in outputs:
-            raise DextacFeatureError(f"no '{ACTION}' output feature; dextac_act predicts {list(ACTION_KEYS)}")
-        if tuple(outputs[ACTION].shape) != (len(ACTION_KEYS),):
-            raise DextacFeatureError(
-                f"'{ACTION}' has shape {tuple(outputs[ACTION].shape)}; dextac_act needs "
-                f"({len(ACTION_KEYS)},) = {list(ACTION_KEYS)} (joint positions, F_d, C_d)"
-            )
-        if OBS_STATE not in inputs:
-            raise DextacFeatureError(f"no '{OBS_STATE}' input feature; dextac_act needs {list(STATE_KEYS)}")
-        if tuple(inputs[OBS_STATE].shape) != (len(STATE_KEYS),):
-            raise DextacFeatureError(
-                f"'{OBS_STATE}' has shape {tuple(inputs[OBS_STATE].shape)}; dextac_act needs "
-                f"({len(STATE_KEYS)},) = {list(STATE_KEYS)}"
-            )
+        _require_vector(outputs, ACTION, "output", "predicts", ACTION_KEYS, " (joint positions, F_d, C_d)")
+        _require_vector(inputs, OBS_STATE, "input", "needs", STATE_KEYS)
         wanted = [image_key(c) for c in self.cameras]
         missing = [k for k in wanted if k not in inputs]
         if missing:

@@ -3,7 +3,9 @@
 Both policies get the same 7 cameras, image size, batch size, chunk and model width (ACT's other
 defaults: 4 encoder layers, 1 decoder layer, VAE with 4 layers, feed-forward 3200) and random
 normalized inputs, so the numbers are the model's cost (no data loading). Training: one forward +
-backward + Adam step, samples/s. Inference: ``predict_action_chunk`` at batch 1, ms per chunk. The two
+backward + Adam step, samples/s. Inference: ``predict_action_chunk`` at batch 1, ms per chunk, for
+dextac_act as configured (torch.compile'd frozen copy; its first call, compile included, is reported
+apart) and as ``dextac_act_eager`` (same copy, compile off). The two
 policies alternate step by step so bursts of load from other jobs hit both alike. Reported: medians,
 bests (min time: the closest to an idle machine) and process CPU time, with the load average.
 """
@@ -93,35 +95,45 @@ def run_policy_bench(args) -> dict:
         optimizers[name].step()
         return time.perf_counter() - t0, time.process_time() - c0
 
+    dextac = policies["dextac_act"]
+
     def infer(name):
-        policy = policies[name]
+        # "dextac_act_eager": the same policy and frozen copy without torch.compile.
+        policy = policies.get(name, dextac)
         policy.eval()
+        if policy is dextac:
+            dextac.config.compile_inference = name == "dextac_act"
         t0, c0 = time.perf_counter(), time.process_time()
         policy.predict_action_chunk(obs)
         return time.perf_counter() - t0, time.process_time() - c0
 
+    infer_names = [*policies, "dextac_act_eager"]
     train_s = {n: [] for n in policies}
-    infer_s = {n: [] for n in policies}
+    infer_s = {n: [] for n in infer_names}
     load_before = os.getloadavg()[0]
     for name in policies:  # warm-up: oneDNN primitives, the fast inference copy
         train_step(name)
-        infer(name)
-    # Step by step alternation: bursts of load from other jobs then hit both policies alike.
+    warmup_s = {name: infer(name)[0] for name in infer_names}  # dextac_act's includes its compile
+    # Step by step alternation: bursts of load from other jobs then hit all policies alike.
     for _ in range(args.policy_rounds * args.policy_train_steps):
         for name in policies:
             train_s[name].append(train_step(name))
     for _ in range(args.policy_rounds * args.policy_infer_iters):
-        for name in policies:
+        for name in infer_names:
             infer_s[name].append(infer(name))
     load_after = os.getloadavg()[0]
 
-    # Accuracy of the inference levers (conv+BN folding, bf16, channels-last) on the same weights.
-    dextac = policies["dextac_act"]
+    # Accuracy of the inference levers (conv+BN folding, bf16, channels-last, compile) on the same
+    # weights, against the float32 network.
     dextac.eval()
+    dextac.config.compile_inference = True
     fast_chunk = dextac.predict_action_chunk(obs)
+    dextac.config.compile_inference = False
+    eager_chunk = dextac.predict_action_chunk(obs)
     dextac.config.fast_inference = False
     ref_chunk = dextac.predict_action_chunk(obs)
     dextac.config.fast_inference = True
+    dextac.config.compile_inference = True
 
     res: dict = {
         "policy.setup": f"{n_cam} cameras {hw[0]}x{hw[1]}, batch {bs}, dim_model {args.policy_dim_model}, "
@@ -133,6 +145,7 @@ def run_policy_bench(args) -> dict:
         res[f"policy.{name}.train_samples_per_s"] = bs / statistics.median(wall)
         res[f"policy.{name}.train_samples_per_s_best"] = bs / min(wall)
         res[f"policy.{name}.train_samples_per_cpu_s"] = bs / statistics.median(cpu)
+    for name in infer_names:
         wall = [w for w, _ in infer_s[name]]
         cpu = [c for _, c in infer_s[name]]
         res[f"policy.{name}.chunk_ms_batch1"] = 1000 * statistics.median(wall)
@@ -150,8 +163,13 @@ def run_policy_bench(args) -> dict:
     for name, (metric, higher_is_faster) in ratios.items():
         ours, theirs = res[f"policy.dextac_act.{metric}"], res[f"policy.stock_act.{metric}"]
         res[f"policy.{name}"] = ours / theirs if higher_is_faster else theirs / ours
+    res["policy.chunk_speedup_vs_act_eager"] = (
+        res["policy.stock_act.chunk_ms_batch1"] / res["policy.dextac_act_eager.chunk_ms_batch1"]
+    )
+    res["policy.dextac_act.first_chunk_s_incl_compile"] = warmup_s["dextac_act"]
     res["policy.load_avg_1min_before_after"] = f"{load_before:.2f} / {load_after:.2f}"
     res["policy.fast_inference_max_abs_dev_normalized"] = float((fast_chunk - ref_chunk).abs().max())
+    res["policy.eager_fast_inference_max_abs_dev_normalized"] = float((eager_chunk - ref_chunk).abs().max())
     res["policy.target_train_2x_met"] = bool(res["policy.train_speedup_vs_act"] >= 2.0)
     res["policy.target_chunk_20ms_met"] = bool(res["policy.dextac_act.chunk_ms_batch1"] <= 20.0)
     return res

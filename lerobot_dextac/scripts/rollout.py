@@ -94,6 +94,7 @@ def run(cfg: DextacRolloutConfig) -> list[dict]:
                                         features=features, root=cfg.dataset.root, robot_type=robot.name,
                                         use_videos=False)
     device = torch.device(cfg.device)
+    _warm_up(policy, features, device, preprocessor, postprocessor, cfg.dataset.task, robot.name)
     outcomes: list[dict] = []
     robot.connect()
     try:
@@ -127,6 +128,25 @@ def run(cfg: DextacRolloutConfig) -> list[dict]:
         if dataset is not None:
             dataset.finalize()
     return outcomes
+
+
+def _warm_up(policy, features: dict, device, preprocessor, postprocessor, task: str, robot_type: str) -> None:
+    """One prediction on a blank observation before the hand is connected: the first call may build
+    and compile the policy's inference path (dextac_act: tens of seconds), which must not happen
+    inside the control loop."""
+    import numpy as np
+    from lerobot.common.control_utils import predict_action
+
+    blank = {
+        key: np.zeros(ft["shape"], dtype=np.uint8 if ft["dtype"] in ("image", "video") else np.float32)
+        for key, ft in features.items()
+        if key.startswith("observation.")
+    }
+    predict_action(blank, policy, device, preprocessor, postprocessor, use_amp=False, task=task,
+                   robot_type=robot_type)
+    policy.reset()
+    preprocessor.reset()
+    postprocessor.reset()
 
 
 @parser.wrap()

@@ -25,6 +25,7 @@ TINY = dict(
     image_hw=IMAGE_HW,
     pretrained_backbone_weights=None,
     device="cpu",
+    compile_inference=False,  # tens of seconds per policy; one test compiles
 )
 
 

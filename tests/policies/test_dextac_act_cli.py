@@ -28,6 +28,7 @@ TINY_ARGS = [
     "--policy.n_action_steps=8",
     "--policy.n_encoder_layers=1",
     "--policy.n_vae_encoder_layers=1",
+    "--policy.compile_inference=false",
 ]
 
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
+import pytest
 import torch
 
 from lerobot.policies.factory import make_pre_post_processors
@@ -139,6 +142,43 @@ def test_bf16_inference_within_noise(dextac_dataset):
     reference = policy.predict_action_chunk(obs)
     # Normalized units: 0.05 is 5% of one (pooled) std of the targets.
     assert (fast - reference).abs().max() < 0.05, (fast - reference).abs().max()
+
+
+@pytest.mark.slow
+def test_compiled_inference_matches_the_eager_copy(dextac_dataset):
+    policy, pre, _ = build(dextac_dataset, compile_inference=True)
+    train(policy, pre, dextac_dataset, steps=1)
+    obs = pre(_observation(dextac_dataset, policy))
+    compiled = policy.predict_action_chunk(obs)
+    assert policy._fast_compiled is not None and not policy._compile_failed
+    torch.testing.assert_close(policy.predict_action_chunk(obs), compiled, atol=0, rtol=0)
+    policy.config.compile_inference = False
+    eager = policy.predict_action_chunk(obs)
+    policy.config.fast_inference = False
+    reference = policy.predict_action_chunk(obs)
+    # Both bf16 paths stay within the same noise of the float32 network (normalized units).
+    assert (compiled - reference).abs().max() < 0.05, (compiled - reference).abs().max()
+    assert (compiled - eager).abs().max() < 0.05, (compiled - eager).abs().max()
+
+
+def test_failed_compile_falls_back_to_the_eager_copy(dextac_dataset, monkeypatch, caplog):
+    def compile_without_toolchain(module, **kwargs):
+        def run(*args, **kw):
+            raise RuntimeError("C++ compiler not found")
+
+        return run
+
+    monkeypatch.setattr(torch, "compile", compile_without_toolchain)
+    policy, pre, _ = build(dextac_dataset, compile_inference=True)
+    obs = pre(_observation(dextac_dataset, policy))
+    with caplog.at_level(logging.WARNING):
+        got = policy.predict_action_chunk(obs)
+        again = policy.predict_action_chunk(obs)
+    assert caplog.text.count("C++ compiler not found") == 1  # warned once, not retried
+    assert policy._compile_failed
+    policy.config.compile_inference = False
+    torch.testing.assert_close(got, policy.predict_action_chunk(obs), atol=0, rtol=0)
+    torch.testing.assert_close(again, got, atol=0, rtol=0)
 
 
 def test_inference_copy_follows_weight_updates(dextac_dataset):

@@ -87,6 +87,10 @@ class DextacActConfig(ACTConfig):
         fast_inference: at eval, run a frozen copy of the network with conv+BN folded, channels-last
             and ``inference_dtype`` weights; rebuilt whenever the weights may have changed.
         inference_dtype: "bfloat16" or "float32" for that copy.
+        compile_inference: on CPU, ``torch.compile`` that copy (inductor, weights frozen as
+            constants: fused and prepacked oneDNN kernels, about half the eager time). The first
+            prediction per process and input shape compiles (30-45 s here; it needs a C++ compiler);
+            if compiling fails the eager copy runs, with one warning.
     """
 
     # The paper's ACT sizes: ResNet-18, 512-channel map projected to 256.
@@ -126,6 +130,7 @@ class DextacActConfig(ACTConfig):
     channels_last: bool = True
     fast_inference: bool = True
     inference_dtype: str = "bfloat16"
+    compile_inference: bool = True
 
     def __post_init__(self):
         super().__post_init__()

@@ -7,7 +7,7 @@ What differs from stock ACT (``lerobot.policies.act``), whose modules are reused
 - the state token reads only the joint angles (paper) unless ``state_includes_force_cop``;
 - the L1 term has per-group weights (Δq, F, CoP) and logs per-group losses;
 - training on CPU runs under bf16 autocast (AMX); inference runs a frozen copy with conv+BN folded,
-  channels-last and bf16 weights.
+  channels-last and bf16 weights, torch.compile'd on CPU.
 """
 
 from __future__ import annotations
@@ -207,10 +207,13 @@ class DextacAct(ACT):
     def _image_pos_embed(self, fmap: Tensor) -> Tensor:
         """(h*w, D) 2-D sinusoidal embedding of one feature map, cached per size/dtype/device."""
         key = (fmap.shape[-2], fmap.shape[-1], fmap.dtype, fmap.device)
-        if key not in self._img_pos_cache:
-            pos = self.encoder_cam_feat_pos_embed(fmap[:1].float()).to(fmap.dtype)  # (1, D, h, w)
-            self._img_pos_cache[key] = einops.rearrange(pos, "1 d h w -> (h w) d")
-        return self._img_pos_cache[key]
+        if key in self._img_pos_cache:
+            return self._img_pos_cache[key]
+        pos = self.encoder_cam_feat_pos_embed(fmap[:1].float()).to(fmap.dtype)  # (1, D, h, w)
+        pos = einops.rearrange(pos, "1 d h w -> (h w) d")
+        if not torch.compiler.is_compiling():  # a compiled graph folds it into a constant instead
+            self._img_pos_cache[key] = pos
+        return pos
 
     def _latent(self, state: Tensor, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor | None, Tensor | None]:
         batch_size = state.shape[0]
@@ -337,7 +340,9 @@ class DextacActPolicy(ACTPolicy):
             self.temporal_ensembler = ACTTemporalEnsembler(config.temporal_ensemble_coeff, config.chunk_size)
         # The frozen inference copy is kept out of the module tree so it is never saved or trained.
         self.__dict__["_fast_model"] = None
+        self.__dict__["_fast_compiled"] = None
         self.__dict__["_fast_key"] = None
+        self.__dict__["_compile_failed"] = False
         self.reset()
 
     # ---- batches ---------------------------------------------------------------------------
@@ -388,8 +393,22 @@ class DextacActPolicy(ACTPolicy):
             fast.requires_grad_(False)
             fast._img_pos_cache = {}
             self.__dict__["_fast_model"] = fast
+            self.__dict__["_fast_compiled"] = None
             self.__dict__["_fast_key"] = key
         return self._fast_model
+
+    def _compiled_inference_model(self, fast: nn.Module, device: torch.device):
+        """torch.compile'd ``fast`` (compiled lazily by torch at its first call), or None when
+        compiling is off, not on CPU, or failed before in this process."""
+        if not self.config.compile_inference or device.type != "cpu" or self._compile_failed:
+            return None
+        if self._fast_compiled is None:
+            self.__dict__["_fast_compiled"] = torch.compile(fast, dynamic=False)
+            logger.info(
+                "dextac_act: the inference copy is torch.compile'd; the first prediction per input shape "
+                "compiles it (tens of seconds; --policy.compile_inference=false skips this)"
+            )
+        return self._fast_compiled
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
@@ -402,6 +421,23 @@ class DextacActPolicy(ACTPolicy):
             return model(batch)[0]
         dtype = next(model.parameters()).dtype
         model_batch = {OBS_STATE: batch[OBS_STATE].to(dtype), OBS_IMAGE_STACK: batch[OBS_IMAGE_STACK].to(dtype)}
+        compiled = self._compiled_inference_model(model, model_batch[OBS_STATE].device)
+        if compiled is not None:
+            try:
+                # freezing: weights become graph constants, so inductor folds them into prepacked oneDNN
+                # conv/linear kernels with the ReLUs and adds fused in. It is read when torch compiles,
+                # lazily inside the call (torch.compile's options= does not reach it).
+                import torch._inductor.config as inductor_config
+
+                with inductor_config.patch(freezing=True):
+                    return compiled(model_batch)[0]
+            except Exception as err:  # noqa: BLE001 - e.g. no C++ compiler: the eager copy still works
+                logger.warning(
+                    "dextac_act: torch.compile of the inference copy failed (%s: %s); predicting with the "
+                    "eager copy from now on", type(err).__name__, str(err).splitlines()[0] if str(err) else ""
+                )
+                self.__dict__["_compile_failed"] = True
+                self.__dict__["_fast_compiled"] = None
         return model(model_batch)[0]
 
     @torch.no_grad()

@@ -23,20 +23,27 @@ import numpy as np
 MODES = {"a": "teacher", "b": "position", "c": "force", "d": "force_cop"}
 
 
+def shifted_config(base, offset_m: float):
+    """``base`` (a SimConfig) with the syringe moved ``offset_m`` across the flange from its pose: the
+    fingers still find the flange, the thumb meets the rest off-centre. The sign is drawn per seed so
+    both directions are tried."""
+    from lerobot_dextac.sim.syringe import sample_pose, syringe_spec
+    from lerobot_dextac.sim.world import SimConfig
+
+    sign = 1.0 if np.random.default_rng(10_000 + base.seed).random() < 0.5 else -1.0
+    shift = sign * offset_m * sample_pose(syringe_spec(base.syringe_ml), base.seed).rotation[:, 1]
+    return SimConfig(**{**base.__dict__, "extra_syringe_offset_m": tuple(float(v) for v in shift)})
+
+
 def _check_one(size_ml: int, seed: int, offset_m: float) -> dict:
     from lerobot_dextac.sim.episodes import replay_episode, run_teacher_episode
-    from lerobot_dextac.sim.syringe import sample_pose, syringe_spec
     from lerobot_dextac.sim.world import SimConfig
 
     base = SimConfig(syringe_ml=size_ml, seed=seed, render_images=False)
     demo = run_teacher_episode(base)
     out = {"size_ml": size_ml, "seed": seed, "a": demo.outcome.to_dict()}
     out["b"] = replay_episode(base, demo.actions, "position").outcome.to_dict()
-    # Move the syringe across the flange (the fingers still find the flange, the thumb meets the rest
-    # off-centre); the sign is drawn per seed so both directions are tried.
-    sign = 1.0 if np.random.default_rng(10_000 + seed).random() < 0.5 else -1.0
-    shift = sign * offset_m * sample_pose(syringe_spec(size_ml), seed).rotation[:, 1]
-    moved = SimConfig(**{**base.__dict__, "extra_syringe_offset_m": tuple(float(v) for v in shift)})
+    moved = shifted_config(base, offset_m)
     out["c"] = replay_episode(moved, demo.actions, "force").outcome.to_dict()
     out["d"] = replay_episode(moved, demo.actions, "force_cop").outcome.to_dict()
     return out

@@ -21,10 +21,13 @@ RAIL_FRICTION_N = 0.35
 RAIL_DAMPING_NS_PER_M = 2.0
 RAIL_RANGE_M = 0.04
 SYRINGE_FRICTION = 0.5  # polypropylene against the gel pad's silicone sheath (pad friction wins, see MJCF)
-# The thumb rest is a smooth moulded disc: against the sheath it is slippery, and its friction wins over
-# the pad's (higher geom priority). A push that leans more than atan(0.42) = 23 degrees off the local
-# surface normal slides the thumb across the domed rest towards its rim.
-THUMB_REST_FRICTION = 0.42
+# The thumb rest is a smooth moulded disc; silicone on polypropylene grips at about 0.7, and this
+# friction wins over the pad's (higher geom priority). A push that leans more than atan(0.7) = 35 degrees
+# off the local surface normal slides the thumb across the domed rest towards its rim: the eq. (9) push
+# along the fingertip axis leans 15-21 degrees off the plunger axis, so the thumb holds near the rest's
+# centre and slides once it sits where the dome tilts by the rest (more on the small, curved rests).
+# (With 0.42 it slid even from the taught spot; the paper's w/o-CoP policy succeeds on big syringes.)
+THUMB_REST_FRICTION = 0.7
 SYRINGE_RGBA = (0.92, 0.94, 0.97, 0.55)
 PLUNGER_RGBA = (0.55, 0.75, 0.95, 1.0)
 # Joint friction is a soft constraint in MuJoCo: with the default impedance a light plunger pushed

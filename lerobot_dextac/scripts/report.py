@@ -1,5 +1,7 @@
 """``lerobot-dextac-report EVAL_DIR...``: the paper's F/P/S table from ``lerobot-eval`` runs of the
-``dextac_syringe`` env, one row per run directory (in the order given), one column group per syringe size.
+``dextac_syringe`` env, one row per controller mode (or ``--labels`` label) in the order given, one column
+group per syringe size. Run directories of one mode but different sizes (one replay checkpoint and
+lerobot-eval run per size) merge into one row; two of one mode and size stay apart, named by folder.
 
 lerobot-eval's ``eval_info.json`` keeps only success per episode, so the env also writes one JSON line per
 finished episode into ``<EVAL_DIR>/dextac_outcomes/`` (or ``--env.outcome_dir``; pass that folder here
@@ -11,6 +13,7 @@ their success count equals eval_info's ``pc_success``.
 Example::
 
     lerobot-dextac-report outputs/eval/position outputs/eval/force outputs/eval/force_cop --json table.json
+    lerobot-dextac-report outputs/eval/{30,50,60}_position outputs/eval/{30,50,60}_force ...
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from lerobot_dextac.scripts.tables import fps_table
+from lerobot_dextac.scripts.tables import LABEL_WIDTH, fps_table
 
 OUTCOME_SUBDIR = "dextac_outcomes"  # = lerobot_dextac.envs.configs.OUTCOME_SUBDIR (not imported: keep this light)
 OUTCOMES = ("failure", "partial", "success")
@@ -113,21 +116,52 @@ def summarize(run: dict, label: str) -> dict:
     }
 
 
+def _merge(runs: list[dict]) -> dict:
+    """Runs of disjoint syringe sizes as one (e.g. one replay checkpoint and eval per size)."""
+    sizes: dict[int, list[dict]] = {}
+    for r in runs:
+        sizes.update(r["sizes"])
+    controllers = sorted({c for r in runs for c in r["controller"].split("+")})
+    return {"path": ", ".join(r["path"] for r in runs), "controller": "+".join(controllers), "sizes": sizes,
+            "eval_info": None}
+
+
+def _rows(runs: list[dict], labels: list[str], explicit: bool) -> list[tuple[str, dict]]:
+    """One row per label, in first-seen order: runs sharing a label merge when their sizes are disjoint.
+    Runs of one default label (mode) that overlap in size stay apart, labelled by folder; overlapping
+    runs under one explicit label are an error."""
+    groups: dict[str, list[dict]] = {}
+    for run, label in zip(runs, labels, strict=True):
+        groups.setdefault(label, []).append(run)
+    rows = []
+    for label, group in groups.items():
+        all_sizes = [s for r in group for s in r["sizes"]]
+        if len(set(all_sizes)) == len(all_sizes):
+            rows.append((label, group[0] if len(group) == 1 else _merge(group)))
+        elif explicit:
+            raise ReportError(f"label {label!r} is given to several eval dirs holding the same syringe size "
+                              f"({', '.join(r['path'] for r in group)}); give them distinct --labels")
+        else:
+            rows.extend((f"{label} ({Path(r['path']).name})", r) for r in group)
+    return rows
+
+
 def report(paths: list[str], labels: list[str] | None = None) -> tuple[str, list[dict]]:
+    """The table text and one summary per row. Eval dirs with the same label (default: their controller
+    mode) and different syringe sizes make one row, so per-size runs give the paper's table."""
     if labels is not None and len(labels) != len(paths):
         raise ReportError(f"--labels gives {len(labels)} labels for {len(paths)} eval dirs")
     runs = [load_run(p) for p in paths]
-    if labels is None:
-        labels = [r["controller"] for r in runs]
-        if len(set(labels)) != len(labels):  # same mode twice: tell the rows apart by their folder
-            labels = [f"{lab} ({Path(r['path']).name})" for lab, r in zip(labels, runs, strict=True)]
-    summaries = [summarize(r, lab) for r, lab in zip(runs, labels, strict=True)]
+    rows = _rows(runs, labels or [r["controller"] for r in runs], explicit=labels is not None)
+    summaries = [summarize(run, label) for label, run in rows]
     sizes = sorted({s for r in runs for s in r["sizes"]})
-    rows = [(s["label"], {size: Counter(c) for size, c in s["counts"].items()}) for s in summaries]
-    text = fps_table(rows, sizes, label_header="policy / controller")
-    text += "\n\n" + f"{'':<22}{'episodes':>10}{'|F err| N':>12}{'|CoP err| mm':>14}"
+    table_rows = [(s["label"], {size: Counter(c) for size, c in s["counts"].items()}) for s in summaries]
+    text = fps_table(table_rows, sizes, label_header="policy / controller")
+    width = max(LABEL_WIDTH, *(len(s["label"]) + 2 for s in summaries))
+    text += "\n\n" + f"{'':<{width}}{'episodes':>10}{'|F err| N':>12}{'|CoP err| mm':>14}"
     for s in summaries:
-        text += f"\n{s['label']:<22}{s['n_episodes']:>10}{s['mean_force_error_n']:>12.3f}{s['mean_cop_error_mm']:>14.3f}"
+        text += (f"\n{s['label']:<{width}}{s['n_episodes']:>10}{s['mean_force_error_n']:>12.3f}"
+                 f"{s['mean_cop_error_mm']:>14.3f}")
     return text, summaries
 
 

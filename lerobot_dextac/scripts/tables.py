@@ -12,9 +12,10 @@ LABEL_WIDTH = 22
 
 def fps_table(rows: Sequence[tuple[str, Mapping[int, Counter]]], sizes: Sequence[int], label_header: str = "mode") -> str:
     """``rows``: (label, {size_ml: Counter of outcome -> count}); ``sizes``: the columns, mL."""
-    lines = [f"{label_header:<{LABEL_WIDTH}}" + "".join(f"{f'{s} mL F/P/S':>16}" for s in sizes) + f"{'success %':>12}"]
+    width = max(LABEL_WIDTH, len(label_header) + 2, *(len(label) + 2 for label, _ in rows))
+    lines = [f"{label_header:<{width}}" + "".join(f"{f'{s} mL F/P/S':>16}" for s in sizes) + f"{'success %':>12}"]
     for label, per_size in rows:
-        row, succ, total = f"{label:<{LABEL_WIDTH}}", 0, 0
+        row, succ, total = f"{label:<{width}}", 0, 0
         for s in sizes:
             c = per_size.get(s, Counter())
             row += f"{c['failure']:>8}/{c['partial']}/{c['success']}".rjust(16)

@@ -69,6 +69,20 @@ def test_labels_and_duplicate_modes(tmp_path):
         report([str(a), str(b)], labels=["one"])
 
 
+def test_runs_of_one_mode_and_different_sizes_make_one_row(tmp_path, capsys):
+    f30 = _write_run(tmp_path / "f30", "force", {30: ["success", "partial"]})
+    f60 = _write_run(tmp_path / "f60", "force", {60: ["success", "success", "failure"]})
+    c30 = _write_run(tmp_path / "c30", "force_cop", {30: ["success", "success"]})
+    assert main([str(f30), str(c30), str(f60)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].split() == ["force", "0/1/1", "1/0/2", "60.0"]
+    assert lines[2].split() == ["force_cop", "0/0/2", "0/0/0", "100.0"]
+    _, rows = report([str(f30), str(f60)], labels=["w/o CoP", "w/o CoP"])
+    assert len(rows) == 1 and rows[0]["n_episodes"] == 5 and set(rows[0]["counts"]) == {30, 60}
+    with pytest.raises(ReportError, match="same syringe size"):
+        report([str(f30), str(c30)], labels=["same", "same"])
+
+
 def test_records_disagreeing_with_eval_info_are_an_error(tmp_path):
     run = _write_run(tmp_path / "r", "force_cop", {30: ["success", "failure"]}, pc_by_size={30: 100.0})
     with pytest.raises(ReportError, match=r"records give 1/2 successes but eval_info.json pc_success = 100.0"):

@@ -152,34 +152,46 @@ def test_stiffness_formula_and_scaling(kin):
     assert stiffness_along(np.zeros((3, 3)), np.ones(3), np.array([0, 0, 1.0])) == float("inf")
 
 
+def _free_hand(kin, timestep: float | None = None):
+    """The hand alone in MuJoCo with no gravity, joint friction or contacts (Coulomb friction would
+    hide part of a small deflection), and the test pose q0."""
+    model = mujoco.MjModel.from_xml_path(str(kin.mjcf_path))
+    model.opt.gravity[:] = 0.0
+    model.dof_frictionloss[:] = 0.0
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    if timestep is not None:
+        model.opt.timestep = timestep
+    q0 = kin.clip(np.array([0.8, 0.6, 0.6, 0.5, 0.1, 0.7, 0.6, 0.5, -0.1, 0.7, 0.6]))
+    return model, mujoco.MjData(model), q0
+
+
+def _push_sensor_origin(model, data, q0, finger: str, force_n: np.ndarray, steps: int) -> np.ndarray:
+    """Servos held at q0; ``force_n`` (world frame, N) applied at the finger's sensor origin for
+    ``steps`` physics steps. Returns the sensor origin's final position (m)."""
+    mujoco.mj_resetData(model, data)
+    data.qpos[:] = q0
+    data.ctrl[:] = q0
+    body, site = model.body(f"{finger}_tip").id, model.site(SENSOR_SITES[finger]).id
+    for _ in range(steps):
+        mujoco.mj_kinematics(model, data)
+        data.qfrc_applied[:] = 0.0
+        point = data.site_xpos[site].copy()
+        mujoco.mj_applyFT(model, data, force_n, np.zeros(3), point, body, data.qfrc_applied)
+        mujoco.mj_step(model, data)
+    mujoco.mj_kinematics(model, data)
+    return data.site_xpos[site].copy()
+
+
 def test_stiffness_matches_mujoco_servo(kin):
     """Physical check of K = 1/(nᵀ J Kq⁻¹ Jᵀ n): hold the servos at q0 in MuJoCo, push the sensor
     origin with a small force along its normal, and compare the settled deflection with F/K."""
-    model = mujoco.MjModel.from_xml_path(str(kin.mjcf_path))
-    model.opt.gravity[:] = 0.0
-    model.dof_frictionloss[:] = 0.0  # Coulomb friction would hide part of a small deflection
-    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-    model.opt.timestep = 0.001
-    data = mujoco.MjData(model)
-    q0 = kin.clip(np.array([0.8, 0.6, 0.6, 0.5, 0.1, 0.7, 0.6, 0.5, -0.1, 0.7, 0.6]))
+    model, data, q0 = _free_hand(kin, timestep=0.001)
     force = 0.2  # N, small: linear regime
     pos0, rot0 = kin.fk(q0)
     for i, f in enumerate(FINGERS):
-        mujoco.mj_resetData(model, data)
-        data.qpos[:] = q0
-        data.ctrl[:] = q0
         n = rot0[i][:, 2]
         k = kin.normal_stiffness(q0, f)
-        body = model.body(f"{f}_tip").id
-        site = model.site(SENSOR_SITES[f]).id
-        for _ in range(1500):
-            mujoco.mj_kinematics(model, data)
-            data.qfrc_applied[:] = 0.0
-            point = data.site_xpos[site].copy()
-            mujoco.mj_applyFT(model, data, force * n, np.zeros(3), point, body, data.qfrc_applied)
-            mujoco.mj_step(model, data)
-        mujoco.mj_kinematics(model, data)
-        deflection = np.dot(data.site_xpos[site] - pos0[i], n)
+        deflection = np.dot(_push_sensor_origin(model, data, q0, f, force * n, steps=1500) - pos0[i], n)
         assert deflection == pytest.approx(force / k, rel=0.05), (f, deflection, force / k)
 
 
@@ -190,12 +202,7 @@ def test_servo_force_limit_matches_mujoco_saturation(kin):
     limit computed at q0 is only indicative; hence the check at 10 %.)"""
     from lerobot_dextac.controller.kinematics import servo_force_limit
 
-    model = mujoco.MjModel.from_xml_path(str(kin.mjcf_path))
-    model.opt.gravity[:] = 0.0
-    model.dof_frictionloss[:] = 0.0
-    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-    data = mujoco.MjData(model)
-    q0 = kin.clip(np.array([0.8, 0.6, 0.6, 0.5, 0.1, 0.7, 0.6, 0.5, -0.1, 0.7, 0.6]))
+    model, data, q0 = _free_hand(kin)
     f = "index"
     i = FINGERS.index(f)
     n = kin.fk(q0)[1][i][:, 2]
@@ -203,19 +210,10 @@ def test_servo_force_limit_matches_mujoco_saturation(kin):
     limit = kin.joint_torque_limit_nm[idx]
     f_max = servo_force_limit(kin.position_jacobian(q0, f), limit, n)
     assert 0 < f_max < np.inf
-    body, site = model.body(f"{f}_tip").id, model.site(SENSOR_SITES[f]).id
     act = [model.actuator(j).id for j in FINGER_JOINTS[f]]
     ratios = []
     for force in (0.1 * f_max, 2.5 * f_max):
-        mujoco.mj_resetData(model, data)
-        data.qpos[:] = q0
-        data.ctrl[:] = q0
-        for _ in range(400):
-            mujoco.mj_kinematics(model, data)
-            data.qfrc_applied[:] = 0.0
-            point = data.site_xpos[site].copy()
-            mujoco.mj_applyFT(model, data, force * n, np.zeros(3), point, body, data.qfrc_applied)
-            mujoco.mj_step(model, data)
+        _push_sensor_origin(model, data, q0, f, force * n, steps=400)
         ratios.append(np.max(np.abs(data.actuator_force[act]) / limit))
     assert ratios[0] == pytest.approx(0.1, abs=0.015)  # the deflection changes J slightly
     assert ratios[1] == pytest.approx(1.0, abs=1e-9)

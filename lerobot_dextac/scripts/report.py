@@ -26,7 +26,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from lerobot_dextac.scripts.tables import LABEL_WIDTH, fps_table
+from lerobot_dextac.scripts.tables import fps_table, label_width
 
 OUTCOME_SUBDIR = "dextac_outcomes"  # = lerobot_dextac.envs.configs.OUTCOME_SUBDIR (not imported: keep this light)
 OUTCOMES = ("failure", "partial", "success")
@@ -157,7 +157,7 @@ def report(paths: list[str], labels: list[str] | None = None) -> tuple[str, list
     sizes = sorted({s for r in runs for s in r["sizes"]})
     table_rows = [(s["label"], {size: Counter(c) for size, c in s["counts"].items()}) for s in summaries]
     text = fps_table(table_rows, sizes, label_header="policy / controller")
-    width = max(LABEL_WIDTH, *(len(s["label"]) + 2 for s in summaries))
+    width = label_width([s["label"] for s in summaries])
     text += "\n\n" + f"{'':<{width}}{'episodes':>10}{'|F err| N':>12}{'|CoP err| mm':>14}"
     for s in summaries:
         text += (f"\n{s['label']:<{width}}{s['n_episodes']:>10}{s['mean_force_error_n']:>12.3f}"

@@ -10,9 +10,14 @@ from collections.abc import Mapping, Sequence
 LABEL_WIDTH = 22
 
 
+def label_width(labels, header: str = "") -> int:
+    """Width of a table's label column: LABEL_WIDTH, or wider for long labels (2 spaces after)."""
+    return max(LABEL_WIDTH, *(len(text) + 2 for text in (header, *labels)))
+
+
 def fps_table(rows: Sequence[tuple[str, Mapping[int, Counter]]], sizes: Sequence[int], label_header: str = "mode") -> str:
     """``rows``: (label, {size_ml: Counter of outcome -> count}); ``sizes``: the columns, mL."""
-    width = max(LABEL_WIDTH, len(label_header) + 2, *(len(label) + 2 for label, _ in rows))
+    width = label_width([label for label, _ in rows], label_header)
     lines = [f"{label_header:<{width}}" + "".join(f"{f'{s} mL F/P/S':>16}" for s in sizes) + f"{'success %':>12}"]
     for label, per_size in rows:
         row, succ, total = f"{label:<{width}}", 0, 0

@@ -20,6 +20,33 @@ from lerobot_dextac.policies.dextac_act.processor_dextac_act import (
 from dextac_policy_helpers import build, first_batch
 
 
+def _brute_force_chunk_targets(state, action, episodes, chunk_size, mask):
+    """Every training target a_{t+k} - mask * s_t, frame by frame and offset by offset (an oracle
+    independent of the vectorised production code)."""
+    rows = []
+    for t in range(len(action)):
+        for k in range(chunk_size):
+            if t + k < len(action) and episodes[t + k] == episodes[t]:
+                rows.append(action[t + k] - mask * state[t, : action.shape[1]])
+    return np.array(rows)
+
+
+def test_chunk_action_stats_by_hand():
+    """Two episodes (3 and 2 frames), chunk 2, the first dim relative: targets written out by hand."""
+    state = np.array([[1.0, 0.0], [2.0, 0.0], [4.0, 0.0], [10.0, 0.0], [20.0, 0.0]])
+    action = np.array([[2.0, 1.0], [4.0, 2.0], [4.0, 3.0], [20.0, 4.0], [20.0, 5.0]])
+    episodes = np.array([0, 0, 0, 1, 1])
+    # t=0: a0-s0=1, a1-s0=3; t=1: a1-s1=2, a2-s1=2; t=2: a2-s2=0; t=3: a3-s3=10, a4-s3=10; t=4: a4-s4=0.
+    rel = np.array([1, 3, 2, 2, 0, 10, 10, 0], dtype=float)
+    absolute = np.array([1, 2, 2, 3, 3, 4, 5, 5], dtype=float)  # second dim: a_{t+k} as it is
+    stats = compute_chunk_action_stats(state, action, episodes, 2, np.array([1.0, 0.0]))
+    np.testing.assert_allclose(stats["mean"], [28 / 8, 25 / 8])
+    np.testing.assert_allclose(stats["std"], [rel.std(), absolute.std()])
+    np.testing.assert_allclose(stats["min"], [0, 1])
+    np.testing.assert_allclose(stats["max"], [10, 5])
+    assert int(stats["count"][0]) == 8
+
+
 def test_action_stats_are_delta_q_stats(dextac_dataset):
     policy, pre, _ = build(dextac_dataset, action_scale="per_dim")
     norm = next(s for s in pre.steps if type(s).__name__ == "NormalizerProcessorStep")
@@ -28,9 +55,11 @@ def test_action_stats_are_delta_q_stats(dextac_dataset):
     state, action, episodes = load_state_action_episodes(dextac_dataset.root)
     mask = np.zeros(20)
     mask[JOINT_SLICE] = 1
-    expected = compute_chunk_action_stats(state, action, episodes, policy.config.chunk_size, mask)
-    np.testing.assert_allclose(action_stats["mean"], expected["mean"], rtol=1e-4, atol=1e-6)
-    np.testing.assert_allclose(action_stats["std"], expected["std"], rtol=1e-4, atol=1e-6)
+    expected = _brute_force_chunk_targets(state, action, episodes, policy.config.chunk_size, mask)
+    np.testing.assert_allclose(action_stats["mean"], expected.mean(0), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(action_stats["std"], expected.std(0), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(action_stats["min"], expected.min(0), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(action_stats["max"], expected.max(0), rtol=1e-5, atol=1e-6)
     # Δq is small next to the absolute joint positions of the dataset's own stats.
     absolute_mean = action[:, JOINT_SLICE].mean(0)
     # lerobot-train passes dataset.meta.stats to the processors (also when fine-tuning from

@@ -1,8 +1,10 @@
 """``lerobot-dextac-repair ROOT``: make a dataset whose recording was killed loadable again.
 
-Keeps every completed episode, moves unreadable or unfinished files into ``ROOT/.repair/`` (nothing is
-deleted), rewrites the totals and stats, and reports what it dropped. Then ``lerobot-dextac-demos
---resume`` continues the dataset. See :mod:`lerobot_dextac.datasets.repair`.
+Keeps every completed episode (of ``lerobot-dextac-demos`` or of stock ``lerobot-record``, whose killed
+session leaves a data file without its footer and no episode metadata), moves every file it replaces
+or drops into ``ROOT/.repair/`` (nothing is deleted), rewrites the totals and stats, and reports what
+it rebuilt and dropped. Then ``lerobot-record --resume=true`` or ``lerobot-dextac-demos --resume``
+continues the dataset. See :mod:`lerobot_dextac.datasets.repair`.
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,6 +109,79 @@ def test_crash_while_saving_an_episode_is_repaired(tmp_path):
     assert repair_dataset(root)["moved_aside"] == []  # idempotent
     _recover_and_check(root, 1)
     _resume_to(root, 3)
+
+
+RECORD = [sys.executable, "-m", "lerobot.scripts.lerobot_record", "--config_path=configs/robot/sim_30ml.yaml",
+          "--dataset.episode_time_s=1", "--dataset.no_stamp=true", "--robot.fixed_camera_hw=[48,64]",
+          "--robot.tactile_hw=[48,64]", "--robot.start=grasped"]
+
+
+def _record(root, episodes: int, *extra: str, log=None):
+    return subprocess.Popen([*RECORD, f"--dataset.root={root}", f"--dataset.num_episodes={episodes}", *extra],
+                            env=ENV, stdout=log or subprocess.DEVNULL, stderr=subprocess.STDOUT,
+                            cwd=Path(__file__).parents[2])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("video,sig", [(True, signal.SIGKILL), (False, signal.SIGKILL), (True, signal.SIGINT)])
+def test_kill_during_stock_lerobot_record_keeps_completed_episodes(tmp_path, video, sig):
+    """Stock ``lerobot-record`` keeps its parquet writers open across episodes: killed, the data file has no
+    footer and no episode has metadata. ``lerobot-dextac-repair`` gives every saved episode back, and
+    ``--resume=true`` continues the dataset. A Ctrl-C ends in the same state (LeRobot finalizes the
+    dataset itself; the repair then has nothing to do unless the interrupt cut a save)."""
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_dextac.datasets import integrity
+    from lerobot_dextac.datasets.repair import repair_dataset
+
+    rng = np.random.default_rng(7 if video else 8 + int(sig))
+    root = tmp_path / "rec"
+    log_path = tmp_path / "record.log"
+    kill_after = int(rng.integers(2, 4))  # episodes whose save had completed when the kill came
+    with log_path.open("wb") as log:
+        proc = _record(root, 6, f"--dataset.video={str(video).lower()}", log=log)
+        t0 = time.time()
+        while (f"Recording episode {kill_after}" not in log_path.read_text(errors="replace")
+               and proc.poll() is None and time.time() - t0 < 600):
+            time.sleep(0.02)
+        time.sleep(float(rng.uniform(0.0, 1.2)))  # anywhere in the next episode, its save included
+        proc.send_signal(sig)
+        proc.wait(timeout=120)
+    if sig == signal.SIGKILL:
+        assert proc.returncode == -signal.SIGKILL, log_path.read_text()[-3000:]
+        with pytest.raises(Exception):  # what the user meets without the repair
+            LeRobotDataset(REPO, root=root)
+
+    report = repair_dataset(root)
+    assert report["salvaged"] or sig == signal.SIGINT, report
+    kept = report["episodes"]
+    assert kill_after <= kept <= kill_after + 1, report
+    if sig == signal.SIGKILL:
+        assert (root / ".repair" / "data").is_dir()  # the footerless original is kept aside
+    ds = LeRobotDataset(REPO, root=root)
+    assert ds.meta.total_episodes == kept and len(ds) == ds.meta.total_frames
+    assert [ds.meta.episodes[e]["length"] for e in range(kept)] == [
+        int((np.asarray(ds.hf_dataset["episode_index"]) == e).sum()) for e in range(kept)]
+    last = ds[len(ds) - 1]
+    assert int(last["episode_index"]) == kept - 1 and last["observation.images.fixed_rgb"].shape == (3, 48, 64)
+    rep = integrity.check_dataset(root, REPO)
+    assert rep.ok, rep.failures
+    # Numeric stats are rebuilt exactly as the recorder computed them (it wrote them for the episodes it
+    # had saved before the kill; the repair set that file aside).
+    if sig == signal.SIGKILL and report["info_said"] == kept:
+        said = json.loads((root / ".repair" / "meta" / "stats.json").read_text())
+        now = json.loads((root / "meta" / "stats.json").read_text())
+        for key in ("action", "observation.state", "frame_index"):
+            for stat in ("mean", "std", "min", "max"):
+                np.testing.assert_allclose(now[key][stat], said[key][stat], rtol=1e-5, atol=1e-6)
+    assert repair_dataset(root)["moved_aside"] == []  # idempotent
+
+    with (tmp_path / "resume.log").open("wb") as log:
+        proc = _record(root, 6 - kept, f"--dataset.video={str(video).lower()}", "--resume=true", log=log)
+        assert proc.wait(timeout=600) == 0, (tmp_path / "resume.log").read_text()[-3000:]
+    ds = LeRobotDataset(REPO, root=root)
+    assert ds.meta.total_episodes == 6 and len(ds) == ds.meta.total_frames
+    assert integrity.check_dataset(root, REPO).ok
 
 
 def test_repair_refuses_a_folder_that_is_no_dataset(tmp_path, capsys):

@@ -5,7 +5,11 @@ Sections (default: --sim --controller --stereo; --policy adds the policy benchma
                 the paper's image resolution, and the real-time factor (one core);
   --controller  one tactile-controller step for three fingers (Pinocchio FK, Jacobians, IK);
   --stereo      BioTip marker tracking on 640x480 stereo pairs, ms per sensor (one core);
-  --policy      dextac_act vs stock ACT: training samples/s and chunk prediction ms, side by side.
+  --policy      dextac_act vs stock ACT: training samples/s and chunk prediction ms, side by side;
+  --train-e2e ROOT   lerobot-train end to end (data loading included) on a recorded dataset, stock
+                act vs dextac_act, per DataLoader worker count;
+  --eval CKPT   lerobot-eval trials per minute of a trained policy at several batch sizes, sync and
+                async vector envs.
 """
 
 from __future__ import annotations
@@ -30,8 +34,11 @@ def main(argv: list[str] | None = None) -> int:
         add_policy_bench_arguments = None
     if add_policy_bench_arguments is not None:
         add_policy_bench_arguments(p)
+    from lerobot_dextac.bench.cli_bench import add_cli_bench_arguments
+
+    add_cli_bench_arguments(p)
     args = p.parse_args(argv)
-    if not (args.sim or args.controller or args.stereo or args.policy):
+    if not (args.sim or args.controller or args.stereo or args.policy or args.train_e2e or args.eval):
         args.sim = args.controller = args.stereo = True
     results: dict = {}
     if args.sim:
@@ -52,6 +59,14 @@ def main(argv: list[str] | None = None) -> int:
         from lerobot_dextac.bench.policy_bench import run_policy_bench
 
         results.update(run_policy_bench(args))
+    if args.train_e2e:
+        from lerobot_dextac.bench.cli_bench import run_train_e2e_bench
+
+        results.update(run_train_e2e_bench(args))
+    if args.eval:
+        from lerobot_dextac.bench.cli_bench import run_eval_bench
+
+        results.update(run_eval_bench(args))
     for k, v in results.items():
         print(f"{k:<48} {v:.3f}" if isinstance(v, float) else f"{k:<48} {v}")
     if args.json:

@@ -29,3 +29,36 @@ def test_sim_bench_splits_the_control_step(tmp_path):
     for part in ("physics", "gel", "fixed_render", "tactile_images", "step_total"):
         assert res[f"sim_96x128_{part}_ms"] > 0
     assert res["sim_480x640_real_time_factor"] > 0
+
+
+@pytest.mark.slow
+def test_train_e2e_bench_runs_both_policies_through_lerobot_train(tmp_path):
+    from lerobot_dextac.policies.dextac_act.synthetic import make_synthetic_dextac_dataset
+    from lerobot_dextac.scripts import bench
+
+    ds = make_synthetic_dextac_dataset(tmp_path / "ds", image_hw=(96, 128), n_episodes=1)
+    out = tmp_path / "bench.json"
+    assert bench.main(["--train-e2e", str(ds.root), "--train-repo-id", ds.repo_id, "--train-steps", "3",
+                       "--train-batch-size", "2", "--train-num-workers", "0", "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    for policy in ("act", "dextac_act"):
+        assert res[f"train_e2e.workers0.{policy}.samples_per_s"] > 0
+        assert res[f"train_e2e.workers0.{policy}.data_s"] >= 0
+    assert res["train_e2e.workers0.speedup_vs_act"] > 0
+
+
+@pytest.mark.slow
+def test_eval_bench_times_lerobot_eval_per_batch_size(tmp_path):
+    from lerobot_dextac.scripts import bench
+    from lerobot_dextac.scripts.make_replay_policy import main as make_replay
+
+    ckpt = tmp_path / "ckpt"
+    assert make_replay(["--syringe-ml", "30", "--seed", "0", "--out", str(ckpt)]) == 0
+    out = tmp_path / "bench.json"
+    assert bench.main(["--eval", str(ckpt), "--eval-batch-sizes", "1", "2", "--eval-episodes", "2",
+                       "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    for name in ("eval.batch1.sync", "eval.batch2.sync", "eval.batch2.async"):
+        assert res[f"{name}.trials_per_min"] > 0
+    assert "eval.batch1.async" not in res  # LeRobot runs batch 1 in a sync env anyway
+    assert res["eval.fastest"] in ("eval.batch1.sync", "eval.batch2.sync", "eval.batch2.async")

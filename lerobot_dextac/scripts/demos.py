@@ -8,6 +8,11 @@ marker clouds ``observation.tactile.<finger>_markers_mm``. One dataset per syrin
 ``<root>/<repo name>`` with repo id ``local/dextac_{size}ml`` by default.
 
 Example: lerobot-dextac-demos --sizes 30 50 60 --episodes 30 --root data/demos
+
+``--workers N`` splits each size's seeds into N contiguous ranges, records each range in its own
+process (this command itself, one dataset per range) and merges them in seed order with LeRobot's
+``aggregate_datasets``. Demonstrations are deterministic per seed, so the merged dataset holds the same
+frames as one process would have written.
 """
 
 from __future__ import annotations
@@ -16,7 +21,10 @@ import argparse
 import contextlib
 import json
 import logging
+import shutil
 import signal
+import subprocess
+import sys
 import threading
 import time
 import uuid
@@ -170,6 +178,68 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
             "outcomes": {o: sum(e["outcome"] == o for e in log[-episodes:]) for o in ("success", "partial", "failure")}}
 
 
+def record_size_in_parallel(size_ml: int, episodes: int, root: str | Path, repo_id: str, workers: int,
+                            start: str = "open", image_hw: tuple[int, int] = DEFAULT_IMAGE_HW, seed: int = 0,
+                            use_videos: bool = False, max_frames: int | None = None) -> dict:
+    """:func:`record_size` over ``workers`` processes, each on its own contiguous seed range, then one
+    dataset at ``root``: LeRobot's ``aggregate_datasets`` of the parts, the sidecar log concatenated in
+    seed order (episode indices shifted), the BioTip sidecar (the same in every part) copied."""
+    from lerobot.datasets.aggregate import aggregate_datasets
+
+    from lerobot_dextac.datasets.card import write_card
+
+    root = Path(root)
+    if root.exists() and any(root.iterdir()):
+        raise FileExistsError(f"dataset root {str(root)!r} is not empty; --workers writes a new dataset "
+                              "(--resume appends in one process)")
+    parts_dir = root.parent / f".{root.name}.parts"
+    if parts_dir.exists():
+        raise FileExistsError(f"{parts_dir} holds the parts of an earlier parallel run: merge or remove it first")
+    counts = [episodes // workers + (i < episodes % workers) for i in range(workers)]
+    t0 = time.perf_counter()
+    procs, part_roots, first = [], [], seed
+    for i, n in enumerate(c for c in counts if c):
+        part = parts_dir / f"part{i}"
+        cmd = [sys.executable, "-m", "lerobot_dextac.scripts.demos", "--sizes", str(size_ml), "--episodes", str(n),
+               "--seed", str(first), "--root", str(part), "--repo-id", repo_id, "--start", start,
+               "--image-hw", str(image_hw[0]), str(image_hw[1]),
+               *(["--video"] if use_videos else []), *(["--max-frames", str(max_frames)] if max_frames else [])]
+        procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL))
+        part_roots.append(part / repo_id.split("/")[-1])
+        first += n
+    try:
+        codes = [p.wait() for p in procs]
+    except BaseException:
+        for p in procs:  # Ctrl-C reached them too: each saves what it has and stops
+            p.wait()
+        logger.error("stopped: the parts recorded so far are complete datasets in %s", parts_dir)
+        raise
+    if any(codes):
+        raise RuntimeError(f"a demos process failed (exit codes {codes}); its part is in {parts_dir} "
+                           "(each part loads as it is or after lerobot-dextac-repair)")
+    # concatenate_data=False: LeRobot 0.6.1 packs parquet shards with pandas.concat, which fails on the
+    # (415, 3) marker arrays; one parquet per source file is the same dataset.
+    aggregate_datasets([repo_id] * len(part_roots), repo_id, roots=part_roots, aggr_root=root,
+                       concatenate_data=False)
+    log, offset = [], 0
+    for part in part_roots:
+        entries = read_episode_log(part)
+        log += [{**e, "episode_index": e["episode_index"] + offset} for e in entries]
+        offset += len(entries)
+    (root / EPISODES_META).write_text("".join(json.dumps(e) + "\n" for e in log))
+    biotip = {(part / BIOTIP_META).read_text() for part in part_roots}
+    if len(biotip) != 1:
+        raise RuntimeError(f"the parts in {parts_dir} were written with different BioTip parameters")
+    (root / BIOTIP_META).write_text(biotip.pop())
+    write_card(root, repo_id=repo_id, episodes=log)
+    shutil.rmtree(parts_dir)
+    elapsed = time.perf_counter() - t0
+    return {"size_ml": size_ml, "root": str(root), "repo_id": repo_id, "episodes": episodes,
+            "frames": sum(e["frames"] for e in log), "workers": len(procs), "seconds": round(elapsed, 2),
+            "episodes_per_s": round(episodes / max(elapsed, 1e-9), 3),
+            "outcomes": {o: sum(e["outcome"] == o for e in log) for o in ("success", "partial", "failure")}}
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lerobot-dextac-demos", description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[30], help=f"syringe sizes in mL, from {list(SIZES)}")
@@ -184,6 +254,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="store images as AV1 videos (LeRobot's default) instead of PNG images in the parquet files")
     p.add_argument("--resume", action="store_true", help="append to existing datasets of the same schema")
     p.add_argument("--max-frames", type=int, default=None, help="cap on frames per episode (quick tests)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes per size, each on its own seed range, merged in seed order (one per core)")
     return p
 
 
@@ -197,15 +269,24 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"lerobot-dextac-demos: unknown syringe size(s) {bad} mL; allowed: {list(SIZES)}")
     if args.episodes < 1:
         raise SystemExit(f"lerobot-dextac-demos: --episodes must be >= 1, got {args.episodes}")
+    if args.workers < 1:
+        raise SystemExit(f"lerobot-dextac-demos: --workers must be >= 1, got {args.workers}")
+    if args.workers > 1 and args.resume:
+        raise SystemExit("lerobot-dextac-demos: --workers writes new datasets; --resume appends in one process")
     if "{size}" not in args.repo_id and len(args.sizes) > 1:
         raise SystemExit("lerobot-dextac-demos: --repo-id must contain {size} when several --sizes are given")
     summaries = []
     for size in args.sizes:
         repo_id = args.repo_id.format(size=size)
         root = Path(args.root) / repo_id.split("/")[-1]
-        summaries.append(record_size(size, args.episodes, root, repo_id, start=args.start,
-                                     image_hw=tuple(args.image_hw), seed=args.seed, use_videos=args.video,
-                                     resume=args.resume, max_frames=args.max_frames, verbose=True))
+        if args.workers > 1 and args.episodes > 1:
+            summaries.append(record_size_in_parallel(
+                size, args.episodes, root, repo_id, min(args.workers, args.episodes), start=args.start,
+                image_hw=tuple(args.image_hw), seed=args.seed, use_videos=args.video, max_frames=args.max_frames))
+        else:
+            summaries.append(record_size(size, args.episodes, root, repo_id, start=args.start,
+                                         image_hw=tuple(args.image_hw), seed=args.seed, use_videos=args.video,
+                                         resume=args.resume, max_frames=args.max_frames, verbose=True))
         print(json.dumps(summaries[-1]), flush=True)
     return 0
 

@@ -20,7 +20,7 @@ export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
 rm -rf "$D"
 mkdir -p "$D"
 echo "== 1/4 recording $DEMO_EPISODES demonstrations (${SIZE} mL) =="
-"$BIN/lerobot-dextac-demos" --sizes "$SIZE" --episodes "$DEMO_EPISODES" --root "$D/data"
+"$BIN/lerobot-dextac-demos" --sizes "$SIZE" --episodes "$DEMO_EPISODES" --root "$D/data" --workers 2
 
 echo "== 2/4 training dextac_act for $TRAIN_STEPS steps =="
 "$BIN/lerobot-train" --config_path=configs/policy/dextac_act.yaml \
@@ -33,7 +33,7 @@ echo "== 3/4 evaluating with lerobot-eval ($EVAL_EPISODES episodes per controlle
 for mode in position force force_cop; do
   "$BIN/lerobot-eval" --policy.path="$CKPT" --policy.device=cpu \
     --env.type=dextac_syringe --env.syringe_ml="$SIZE" --env.controller="$mode" \
-    --eval.n_episodes="$EVAL_EPISODES" --eval.batch_size=2 --output_dir="$D/eval/$mode"
+    --eval.n_episodes="$EVAL_EPISODES" --eval.batch_size=1 --output_dir="$D/eval/$mode"
 done
 
 echo "== 4/4 outcome table =="

@@ -91,8 +91,10 @@ def filter_dataset(src_root: str | Path, dst_root: str | Path, threshold_deg: fl
     log = {e["episode_index"]: e for e in read_episode_log(src_root)}
     summary = {"threshold_deg": threshold_deg, "src_frames": int(len(mask)), "kept_frames": 0, "episodes": []}
     new_log = []
+    from tqdm import tqdm
+
     try:
-        for ep in sorted(set(ep_col.tolist())):
+        for ep in tqdm(sorted(set(ep_col.tolist())), desc=f"filter {src_root.name}", unit="episode"):
             rows = np.flatnonzero((ep_col == ep) & mask)
             total = int((ep_col == ep).sum())
             if len(rows) < min_frames:

@@ -104,6 +104,10 @@ class DextacSyringeEnvConfig(EnvConfig):
     # <lerobot-eval --output_dir>/dextac_outcomes.
     outcome_dir: str | None = None
     render_mode: str = "rgb_array"
+    # Size of the pictures in lerobot-eval's videos (fixed camera + force/CoP overlay), pixels; at most
+    # 480x640. Independent of the policy's input size.
+    render_height: int = 480
+    render_width: int = 640
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
@@ -124,6 +128,9 @@ class DextacSyringeEnvConfig(EnvConfig):
         self.tracking.validate()
         _check_hw("observation_height/width", self.observation_height, self.observation_width)
         _check_hw("tactile_height/width", self.tactile_height, self.tactile_width)
+        if not (1 <= self.render_height <= 480 and 1 <= self.render_width <= 640):
+            raise ValueError(f"render_height/width must be within 480x640 (the scene's offscreen buffer), got "
+                             f"{self.render_height}x{self.render_width}")
         if not 1.0 / self.fps <= self.episode_length_s <= 600.0:
             raise ValueError(f"episode_length_s must be in [1/fps, 600] s, got {self.episode_length_s!r}")
         if self.fps != FPS:
@@ -177,6 +184,7 @@ class DextacSyringeEnvConfig(EnvConfig):
             "episode_steps": self.max_episode_steps,
             "outcome_dir": outcome_dir,
             "render_mode": self.render_mode,
+            "render_hw": (self.render_height, self.render_width),
         }
 
     @property

@@ -28,7 +28,17 @@ import numpy as np
 from gymnasium import spaces
 
 from lerobot_dextac.envs.configs import CONTROLLER_MODES, ENV_TYPE
-from lerobot_dextac.features import ACTION_KEYS, CAMERAS, FINGERS, FIXED_CAMERA, FPS, STATE_KEYS, TACTILE_CAMERAS
+from lerobot_dextac.features import (
+    ACTION_KEYS,
+    CAMERAS,
+    COP_SLICE,
+    FINGERS,
+    FIXED_CAMERA,
+    FORCE_SLICE,
+    FPS,
+    STATE_KEYS,
+    TACTILE_CAMERAS,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -61,6 +71,7 @@ class DextacSyringeEnv(gym.Env):
         episode_steps: int = 450,
         outcome_dir: str | None = None,
         render_mode: str = "rgb_array",
+        render_hw: tuple[int, int] = (480, 640),
     ):
         from lerobot_dextac.sim.syringe import syringe_spec
         from lerobot_dextac.sim.world import START_MODES
@@ -88,6 +99,9 @@ class DextacSyringeEnv(gym.Env):
         self._max_episode_steps = int(episode_steps)  # lerobot-eval reads this name for its step limit
         self.outcome_dir = outcome_dir
         self.render_mode = render_mode
+        if not (1 <= int(render_hw[0]) <= 480 and 1 <= int(render_hw[1]) <= 640):
+            raise ValueError(f"render_hw must be within 480x640 (the scene's offscreen buffer), got {tuple(render_hw)!r}")
+        self.render_hw = (int(render_hw[0]), int(render_hw[1]))
         self.task = f"{ENV_TYPE}_{self.syringe_ml}ml"
         self.task_description = (
             f"Inject with the {self.syringe_ml} mL syringe: grasp its flange with the index and middle "
@@ -106,7 +120,7 @@ class DextacSyringeEnv(gym.Env):
         self.action_space = spaces.Box(-np.inf, np.inf, (ACTION_DIM,), np.float32)
         self.sim = None
         self.controller = None
-        self._frame: np.ndarray | None = None
+        self._tips: tuple[np.ndarray, np.ndarray] | None = None  # last (force N, CoP mm) per finger, for render()
         self._record_path: Path | None = None
         self.last_record: dict | None = None  # the last finished episode's outcome record
         self._reset_episode_stats()
@@ -143,6 +157,7 @@ class DextacSyringeEnv(gym.Env):
         step = apply_action(self.sim, self.controller, a)
         if self._n_steps == 0:
             self._first_action = a.copy()
+        self._last_action = a.copy()
         self._n_steps += 1
         self._force_err_sum += np.nan_to_num(np.abs(step.force_error))
         self._force_err_n += np.isfinite(step.force_error)
@@ -169,10 +184,23 @@ class DextacSyringeEnv(gym.Env):
         return obs, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray:
-        """The fixed camera's last frame (HxWx3 uint8), for lerobot-eval's videos."""
-        if self._frame is None:
-            return np.zeros((*self.fixed_camera_hw, 3), np.uint8)
-        return self._frame
+        """What lerobot-eval writes into its videos: the fixed camera at ``render_hw`` (480x640 by
+        default, independent of the policy's image size) with each fingertip's measured and commanded
+        force and CoP drawn over it (:mod:`lerobot_dextac.envs.eval_video`). HxWx3 uint8."""
+        from lerobot_dextac.envs.eval_video import draw_overlay
+
+        if self.sim is None or self._tips is None:
+            return np.zeros((*self.render_hw, 3), np.uint8)
+        force, cop = self._tips
+        nan3 = np.full(len(FINGERS), np.nan)
+        last = self._last_action
+        f_d = nan3 if last is None else last[FORCE_SLICE]
+        c_d = np.full((len(FINGERS), 2), np.nan) if last is None else last[COP_SLICE].reshape(len(FINGERS), 2)
+        plunger = float(self.sim.monitor.max_plunger_m / self.sim.spec.stroke_m)
+        footer = f"{self.syringe_ml} mL  {self.controller_mode}  step {self._n_steps}  plunger {plunger:.0%}"
+        if self._ended and self.last_record is not None:
+            footer += f"  {self.last_record.get('outcome', '')}"
+        return draw_overlay(self.sim.render_view(self.render_hw), list(FINGERS), force, f_d, cop, c_d, footer)
 
     def close(self) -> None:
         if self.sim is not None:
@@ -201,6 +229,7 @@ class DextacSyringeEnv(gym.Env):
     def _reset_episode_stats(self) -> None:
         self._n_steps = 0
         self._first_action: np.ndarray | None = None
+        self._last_action: np.ndarray | None = None
         self._ended = False
         self._force_err_sum = np.zeros(len(FINGERS))
         self._force_err_n = np.zeros(len(FINGERS))
@@ -218,7 +247,7 @@ class DextacSyringeEnv(gym.Env):
             [tips[f].force_n for f in FINGERS],
             np.concatenate([tips[f].cop_mm for f in FINGERS]),
         ]).astype(np.float32)
-        self._frame = state.fixed_rgb
+        self._tips = (np.array([tips[f].force_n for f in FINGERS]), np.stack([tips[f].cop_mm for f in FINGERS]))
         pixels = OrderedDict([(FIXED_CAMERA, state.fixed_rgb)])
         for cam, (f, side) in zip(TACTILE_CAMERAS, [(f, s) for f in FINGERS for s in ("left", "right")], strict=True):
             pixels[cam] = tips[f].images[side]

@@ -70,7 +70,9 @@ def log_episode(root: str | Path, episode: int, repo_id: str = "local/dextac", s
     apex_z = DOME_RADIUS_MM
     n_logged = 0
     fps = ds.fps
-    for i in range(0, len(ds), max(1, every)):
+    from tqdm import tqdm
+
+    for i in tqdm(range(0, len(ds), max(1, every)), desc=f"episode {episode} to rerun", unit="frame"):
         item = ds[i]
         fi = int(item["frame_index"])
         rr.set_time("frame", sequence=fi)

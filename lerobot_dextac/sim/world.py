@@ -88,6 +88,7 @@ class DextacSim:
         self.config.validate()
         self.spec = syringe_spec(self.config.syringe_ml)
         self._renderer = None  # created on first render (headless EGL contexts are not fork-safe)
+        self._view_renderer = None  # render_view: the people-sized picture, made on first use
         self._tactile_rig = None
         self.gels = {f: GelModel() for f in FINGERS}
         self.model: mujoco.MjModel | None = None
@@ -113,6 +114,9 @@ class DextacSim:
         if self._renderer is not None and self.model is not None:
             self._renderer.close()
             self._renderer = None
+        if self._view_renderer is not None and self.model is not None:
+            self._view_renderer.close()
+            self._view_renderer = None
         self.model = model
         self.data = mujoco.MjData(model)
         m = model
@@ -288,6 +292,16 @@ class DextacSim:
         self._renderer.update_scene(self.data, camera="fixed_rgb")
         return self._renderer.render().copy()
 
+    def render_view(self, hw: tuple[int, int]) -> np.ndarray:
+        """The fixed camera at ``hw`` (at most the model's 480x640 offscreen buffer), for people to watch;
+        its own renderer, made on first use, so the policy's images keep their size and cost."""
+        if self._view_renderer is None or (self._view_renderer.height, self._view_renderer.width) != tuple(hw):
+            if self._view_renderer is not None:
+                self._view_renderer.close()
+            self._view_renderer = mujoco.Renderer(self.model, height=int(hw[0]), width=int(hw[1]))
+        self._view_renderer.update_scene(self.data, camera="fixed_rgb")
+        return self._view_renderer.render().copy()
+
     def render_tactile(self, clouds: dict[str, np.ndarray] | None = None) -> dict[str, dict[str, np.ndarray]]:
         from lerobot_dextac.tactile.render import StereoRig, render_stereo
 
@@ -312,6 +326,9 @@ class DextacSim:
         return HandState(joints_rad=self.joint_positions(), fingertips=tips, fixed_rgb=fixed)
 
     def close(self) -> None:
+        if self._view_renderer is not None:
+            self._view_renderer.close()
+            self._view_renderer = None
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None

@@ -124,7 +124,7 @@ def test_observation_is_the_dataset_contract(make_env):
     batch = preprocess_observation({"pixels": {k: v[None] for k, v in obs["pixels"].items()},
                                     "agent_pos": obs["agent_pos"][None]})
     assert sorted(batch) == sorted([OBS_STATE] + [f"observation.images.{c}" for c in CAMERAS])
-    assert env.render().shape == (*HW, 3)
+    assert env.render().shape == (480, 640, 3)  # the videos' size, not the policy's input size
     assert env.metadata["render_fps"] == 30
     assert set(info) >= {"is_success", "outcome", "reason", "plunger_fraction", "force_error_n", "cop_error_mm"}
     assert info["is_success"] is False and info["outcome"] == ""
@@ -280,3 +280,33 @@ def test_bad_actions_never_command_outside_the_joint_limits(make_env, demo, bad)
         assert np.all(np.isfinite(obs["agent_pos"][:11]))
     if bad.startswith("nan"):
         assert info["fallback"]  # the fallback is reported, not silent
+
+
+def test_eval_video_frames_show_force_and_cop(make_env, demo):
+    """lerobot-eval's video frames: the fixed camera at render size with the tactile panels drawn on it;
+    the panel's force bar grows with the measured force."""
+    env = make_env(controller="force_cop", render_hw=(240, 320))
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == (240, 320, 3) and first.dtype == np.uint8
+    raw = env.sim.render_view((240, 320))
+    panel = (slice(0, 60), slice(0, 100))
+    assert np.abs(first[panel].astype(int) - raw[panel]).mean() > 10  # something is drawn over the camera
+    assert np.array_equal(first[-40:-30, 200:], raw[-40:-30, 200:])  # and the rest is the camera
+    for a in demo.actions[:110]:
+        env.step(np.asarray(a))
+    assert env._tips[0][0] > 0.5  # the thumb presses now
+    later = env.render()
+    green = (later[..., 1] > 180) & (later[..., 0] < 120) & (later[..., 2] < 120)
+    green_before = (first[..., 1] > 180) & (first[..., 0] < 120) & (first[..., 2] < 120)
+    assert green[:60].sum() > green_before[:60].sum()  # measured-force bars (green) have grown
+
+
+def test_render_size_is_checked():
+    from lerobot_dextac.envs.configs import DextacSyringeEnvConfig
+    from lerobot_dextac.envs.dextac_syringe_env import DextacSyringeEnv
+
+    with pytest.raises(ValueError, match="480x640"):
+        DextacSyringeEnvConfig(render_height=720)
+    with pytest.raises(ValueError, match="480x640"):
+        DextacSyringeEnv(render_hw=(960, 1280))

@@ -61,3 +61,29 @@ def test_second_teleop_type_on_same_world_refused():
             t.connect()
     finally:
         sim_backend.detach_teleop("k-two")
+
+
+@pytest.mark.parametrize("announced", [False, True])
+def test_silent_episode_listener_is_reported(monkeypatch, caplog, announced):
+    """Holding a finished demonstration with no lerobot-record announcement ever seen warns once (the
+    log line it listens for may have changed); with announcements arriving it stays quiet."""
+    import logging
+
+    from lerobot_dextac.robots.gex_dextac import sim_backend
+
+    monkeypatch.setattr(sim_backend, "_ANNOUNCEMENTS_SEEN", {"any": announced})
+    monkeypatch.setattr(sim_backend, "SILENT_LISTENER_WARN_S", 0.5)
+    backend = sim_backend.SimHandBackend(syringe_ml=30, seed=0, start="grasped", fixed_camera_hw=(24, 32),
+                                         tactile_hw=(24, 32))
+    backend.connect()
+    try:
+        with caplog.at_level(logging.WARNING, logger=sim_backend.logger.name):
+            for _ in range(600):
+                backend.teach_step()
+                if backend.demo_finished() and backend.hold_count > 40:
+                    break
+        assert backend.demo_finished() and backend.hold_count > 40
+        warned = [r for r in caplog.records if "Recording episode N" in r.getMessage()]
+        assert len(warned) == (0 if announced else 1)
+    finally:
+        backend.disconnect()

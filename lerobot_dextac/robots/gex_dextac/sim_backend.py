@@ -84,7 +84,14 @@ def detach_teleop(world_id: str) -> None:
         _WORLDS.pop(world_id, None)
 
 
+_ANNOUNCEMENTS_SEEN = {"any": False}  # has the listener ever fired in this process
+# Held this long after a finished demonstration with no lerobot-record announcement ever seen, a
+# teaching session warns: the listener is probably not firing (see lerobot_compat).
+SILENT_LISTENER_WARN_S = 20.0
+
+
 def _episode_announced(index: int) -> None:
+    _ANNOUNCEMENTS_SEEN["any"] = True
     for world in _WORLDS.values():
         if world.teleop_type is not None:
             world.extra["episode_announced"] = index
@@ -235,6 +242,7 @@ class SimHandBackend:
                 self.next_demo()
             else:
                 self.hold_count += 1
+                self._warn_if_listener_silent(hold_frames)
         self.sim.step(applied=self.teacher.apply)
         self._last_teach_s = time.perf_counter()
 
@@ -271,6 +279,21 @@ class SimHandBackend:
     @property
     def seed(self) -> int:
         return self.base_seed + self.demo_index
+
+    def _warn_if_listener_silent(self, hold_frames: int | None) -> None:
+        """The episode boundary comes from lerobot-record's log line, which a LeRobot release may reword.
+        Holding a finished demonstration for SILENT_LISTENER_WARN_S with no line ever seen (and no other
+        boundary configured) is what that looks like: say so, once, instead of recording one long episode."""
+        from lerobot_dextac.sim.world import CONTROL_HZ
+
+        if (hold_frames is None and not self.new_demo_after_pause_s and not _ANNOUNCEMENTS_SEEN["any"]
+                and self.hold_count == int(SILENT_LISTENER_WARN_S * CONTROL_HZ)):
+            logger.warning(
+                "gex_kinesthetic: demonstration %d ended %.0f s ago and no \"Recording episode N\" log line of "
+                "lerobot-record has been seen in this process, so no new demonstration starts; the hand holds "
+                "still. If lerobot-record is running, its announcement changed (lerobot_dextac/lerobot_compat.py): "
+                "set --teleop.hold_frames=N or --teleop.new_demo_after_pause_s=S to mark episode boundaries.",
+                self.demo_index, SILENT_LISTENER_WARN_S)
 
     def _new_teacher(self) -> None:
         from lerobot_dextac.sim import teacher as teacher_mod

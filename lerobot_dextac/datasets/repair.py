@@ -38,7 +38,6 @@ import tempfile
 from pathlib import Path
 
 REPAIR_DIR = ".repair"
-INDEX_COLUMNS = ("index", "episode_index", "task_index")
 
 
 def _readable(path: Path) -> bool:
@@ -221,9 +220,7 @@ class _Repair:
             episodes.append((e, path, table))
             next_index += len(frames)
             e += 1
-        placed = self.place_in_videos(kept_last, [t.num_rows for _, _, t in episodes])
-        if not any(ft["dtype"] == "video" for ft in self.info.features.values()):
-            placed = [{} for _ in episodes]
+        placed = self.place_in_videos(kept_last, [t.num_rows for _, _, t in episodes])  # [{}] * n without videos
         episodes = episodes[: len(placed)]
         if not episodes:
             return 0

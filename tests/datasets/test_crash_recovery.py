@@ -116,10 +116,16 @@ RECORD = [sys.executable, "-m", "lerobot.scripts.lerobot_record", "--config_path
           "--robot.tactile_hw=[48,64]", "--robot.start=grasped"]
 
 
+def _default_sigint() -> None:
+    # A suite started in the background of a non-interactive shell inherits SIGINT ignored (POSIX), and so
+    # would the recorder: give it a person's Ctrl-C back.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _record(root, episodes: int, *extra: str, log=None):
     return subprocess.Popen([*RECORD, f"--dataset.root={root}", f"--dataset.num_episodes={episodes}", *extra],
                             env=ENV, stdout=log or subprocess.DEVNULL, stderr=subprocess.STDOUT,
-                            cwd=Path(__file__).parents[2])
+                            cwd=Path(__file__).parents[2], preexec_fn=_default_sigint)
 
 
 @pytest.mark.slow
@@ -218,8 +224,12 @@ def test_ctrl_c_keeps_completed_episodes(tmp_path, monkeypatch, where):
     monkeypatch.setattr(sim_backend.SimHandBackend, "teach_step", step)
     monkeypatch.setattr(LeRobotDataset, "finalize", finalize)
     root = tmp_path / "dextac_30ml"
-    with pytest.raises(KeyboardInterrupt):
-        record_size(30, 4, root, REPO, image_hw=(48, 64), seed=5, max_frames=20, start="grasped")
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)  # see _default_sigint
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            record_size(30, 4, root, REPO, image_hw=(48, 64), seed=5, max_frames=20, start="grasped")
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     ds = LeRobotDataset(REPO, root=root)
     assert ds.meta.total_episodes == (1 if where == "recording" else 2) and len(ds) == 20 * ds.meta.total_episodes
     rep = integrity.check_dataset(root, REPO)

@@ -38,6 +38,7 @@ import tempfile
 from pathlib import Path
 
 REPAIR_DIR = ".repair"
+INDEX_COLUMNS = ("episode_index", "frame_index", "index", "task_index")  # LeRobot's bookkeeping columns
 
 
 def _readable(path: Path) -> bool:
@@ -109,13 +110,15 @@ class _Repair:
                                      f"{table.num_rows} frames")
 
     def data_by_episode(self) -> dict[int, tuple[Path, object]]:
-        """episode -> (data file, its rows as an arrow table), for every readable data file."""
+        """episode -> (data file, its rows' INDEX_COLUMNS as an arrow table), for every readable data file.
+        Only the bookkeeping columns: the frames themselves (images in a PNG dataset) are read only for
+        the episodes whose metadata is rebuilt."""
         import pyarrow.compute as pc
         import pyarrow.parquet as pq
 
         out = {}
         for path in sorted((self.root / "data").rglob("*.parquet")) if (self.root / "data").is_dir() else []:
-            table = pq.read_table(path)
+            table = pq.read_table(path, columns=list(INDEX_COLUMNS))
             for ep in pc.unique(table.column("episode_index")).to_pylist():
                 out[int(ep)] = (path, table.filter(pc.equal(table.column("episode_index"), ep)))
         return out
@@ -204,6 +207,8 @@ class _Repair:
         """Metadata rows for episodes first, first+1, ... whose frames are complete on disk; returns how
         many were written."""
         import numpy as np
+        import pyarrow.compute as pc
+        import pyarrow.parquet as pq
         from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
         from lerobot.datasets.io_utils import load_tasks
 
@@ -227,8 +232,12 @@ class _Repair:
         tasks = load_tasks(self.root)
         task_of = {int(i): t for t, i in zip(tasks.index, tasks["task_index"], strict=True)}
         meta = LeRobotDatasetMetadata("local/repair", root=self.root)
+        full: dict[Path, object] = {}  # each data file read whole once, only for the episodes rebuilt here
         with tempfile.TemporaryDirectory() as tmp:
-            for (ep, path, table), videos in zip(episodes, placed, strict=True):
+            for (ep, path, _), videos in zip(episodes, placed, strict=True):
+                if path not in full:
+                    full[path] = pq.read_table(path)
+                table = full[path].filter(pc.equal(full[path].column("episode_index"), ep))
                 chunk, file = _file_indices(path)
                 index = table.column("index").to_pylist()
                 first_index = int(np.ravel(index[0])[0])
@@ -300,14 +309,17 @@ def repair_dataset(root: str | Path) -> dict:
     dropped = sorted(({r["episode_index"] for r in rows} | set(on_disk) | set(range(before))) - set(range(total)))
     # Data rows of episodes not kept: files holding only those go aside; a file mixing them with kept
     # episodes keeps the kept rows (the whole file is copied aside first).
-    for path in sorted({p for p, _ in on_disk.values()}):
-        table = pq.read_table(path)
-        eps = table.column("episode_index")
-        if pc.min(eps).as_py() >= total:
+    episodes_in: dict[Path, list[int]] = {}
+    for ep, (path, _) in on_disk.items():
+        episodes_in.setdefault(path, []).append(ep)
+    for path, eps in sorted(episodes_in.items()):
+        if min(eps) >= total:
             job.move_aside(path)
-        elif pc.max(eps).as_py() >= total:
+        elif max(eps) >= total:
+            table = pq.read_table(path)
             job.move_aside(path, copy=True)
-            pq.write_table(table.filter(pc.less(eps, total)), path, compression="snappy", use_dictionary=True)
+            pq.write_table(table.filter(pc.less(table.column("episode_index"), total)), path,
+                           compression="snappy", use_dictionary=True)
     # Frames an unfinished episode left for the image writer / video encoder.
     images = root / "images"
     for folder in sorted(images.glob("*/episode-*")) if images.is_dir() else []:

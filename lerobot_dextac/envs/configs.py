@@ -42,6 +42,15 @@ GYM_ID = f"{GYM_PACKAGE}/{GYM_TASK}"
 ENTRY_POINT = "lerobot_dextac.envs.dextac_syringe_env:DextacSyringeEnv"
 # = lerobot_dextac.sim.world.START_MODES (a test checks it); copied because sim.world imports MuJoCo.
 START_MODES: tuple[str, ...] = ("open", "grasped")
+# Largest picture render() can make: the scene's offscreen buffer (<global offheight/offwidth> in
+# sim/assets/scene_syringe.xml), (height, width) pixels.
+RENDER_MAX_HW: tuple[int, int] = (480, 640)
+
+
+def check_render_hw(h: int, w: int) -> None:
+    if not (1 <= int(h) <= RENDER_MAX_HW[0] and 1 <= int(w) <= RENDER_MAX_HW[1]):
+        raise ValueError(f"render size must be within {RENDER_MAX_HW[0]}x{RENDER_MAX_HW[1]} (the scene's "
+                         f"offscreen buffer), got {h}x{w}")
 OUTCOME_DIR_ENV = "DEXTAC_OUTCOME_DIR"  # env var: where episodes write their outcome records
 OUTCOME_SUBDIR = "dextac_outcomes"  # default: this folder inside lerobot-eval's --output_dir
 
@@ -128,9 +137,7 @@ class DextacSyringeEnvConfig(EnvConfig):
         self.tracking.validate()
         _check_hw("observation_height/width", self.observation_height, self.observation_width)
         _check_hw("tactile_height/width", self.tactile_height, self.tactile_width)
-        if not (1 <= self.render_height <= 480 and 1 <= self.render_width <= 640):
-            raise ValueError(f"render_height/width must be within 480x640 (the scene's offscreen buffer), got "
-                             f"{self.render_height}x{self.render_width}")
+        check_render_hw(self.render_height, self.render_width)
         if not 1.0 / self.fps <= self.episode_length_s <= 600.0:
             raise ValueError(f"episode_length_s must be in [1/fps, 600] s, got {self.episode_length_s!r}")
         if self.fps != FPS:

@@ -27,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from lerobot_dextac.envs.configs import CONTROLLER_MODES, ENV_TYPE
+from lerobot_dextac.envs.configs import CONTROLLER_MODES, ENV_TYPE, check_render_hw
 from lerobot_dextac.features import (
     ACTION_KEYS,
     CAMERAS,
@@ -99,8 +99,7 @@ class DextacSyringeEnv(gym.Env):
         self._max_episode_steps = int(episode_steps)  # lerobot-eval reads this name for its step limit
         self.outcome_dir = outcome_dir
         self.render_mode = render_mode
-        if not (1 <= int(render_hw[0]) <= 480 and 1 <= int(render_hw[1]) <= 640):
-            raise ValueError(f"render_hw must be within 480x640 (the scene's offscreen buffer), got {tuple(render_hw)!r}")
+        check_render_hw(*render_hw)
         self.render_hw = (int(render_hw[0]), int(render_hw[1]))
         self.task = f"{ENV_TYPE}_{self.syringe_ml}ml"
         self.task_description = (

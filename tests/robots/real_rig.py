@@ -3,11 +3,14 @@ tactile and fixed cameras that render known marker clouds through known stereo c
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from fake_dynamixel import FakeDynamixelHand, attach_fake_port
 
-from lerobot_dextac.features import FINGERS, JOINT_NAMES, PAPER_IMAGE_HW
+from lerobot_dextac.features import FINGERS, FIXED_CAMERA, JOINT_NAMES, PAPER_IMAGE_HW
 from lerobot_dextac.robots.gex_dextac import motors
+from lerobot_dextac.robots.gex_dextac.config_real_hand import RealHandConfig, default_cameras, opencv_camera
 from lerobot_dextac.robots.gex_dextac.real_backend import RealBackendConfig, RealHandBackend
 from lerobot_dextac.tactile.biotip import dome_markers
 from lerobot_dextac.tactile.render import StereoRig, render_stereo
@@ -61,9 +64,9 @@ def write_calibrations(cal_dir, config, hand):
         name: MotorCalibration(id=i, drive_mode=0, homing_offset=-300 + 50 * i, range_min=1000, range_max=3600)
         for name, i in zip(JOINT_NAMES, config.motor_ids)
     }
-    motors.save_motor_calibration(calib, cal_dir / f"{config.robot_id}.json")
+    motors.save_motor_calibration(calib, config.motor_calibration_path())
     for f in FINGERS:
-        StereoCalibration.from_rig(RIG, PAPER_IMAGE_HW, sensor_id=config.sensors[f].sensor_id).save(
+        StereoCalibration.from_rig(RIG, PAPER_IMAGE_HW, sensor_id=config.sensor_ids[f]).save(
             config.stereo_calibration_path(f)
         )
     return calib
@@ -75,7 +78,8 @@ class Rig:
     def __init__(self, cal_dir):
         self.hand = FakeDynamixelHand()
         self.scene = Scene()
-        self.config = RealBackendConfig(port="/dev/fake-gx11", calibration_dir=str(cal_dir), fixed_camera="7")
+        cams = {**default_cameras(), FIXED_CAMERA: opencv_camera("7")}
+        self.config = RealBackendConfig(port="/dev/fake-gx11", calibration_fpath=str(cal_dir / "gx11.json"), cameras=cams)
         self.calib = write_calibrations(cal_dir, self.config, self.hand)
 
     def bus_factory(self, cfg):
@@ -86,7 +90,7 @@ class Rig:
     def camera_factory(self, cfgs):
         cams = {}
         for key, cfg in cfgs.items():
-            if key == "fixed":
+            if key == FIXED_CAMERA:
                 cams[key] = RenderedCamera("fixed", cfg, self.scene)
                 continue
             # Which finger: default device indices 1+2k / 2+2k; 9 is the side-by-side test device.
@@ -94,6 +98,10 @@ class Rig:
             finger = "middle" if idx == 9 else FINGERS[(idx - 1) // 2]
             cams[key] = RenderedCamera(f"{finger}.{key}", cfg, self.scene, finger, key)
         return cams
+
+    def config_for_robot(self) -> RealHandConfig:
+        """The rig's wiring as ``GexDextacConfig.real`` (what --robot.real.* sets)."""
+        return RealHandConfig(**{f.name: getattr(self.config, f.name) for f in dataclasses.fields(RealHandConfig)})
 
     def make(self, **overrides) -> RealHandBackend:
         cfg = RealBackendConfig(**{**self.config.__dict__, **overrides})

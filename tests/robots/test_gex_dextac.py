@@ -13,6 +13,7 @@ import lerobot_dextac  # noqa: F401  (registers the plugin types)
 from lerobot_dextac.features import ACTION_KEYS, CAMERAS, FINGERS, JOINT_KEYS, STATE_KEYS
 from lerobot_dextac.robots.gex_dextac import sim_backend
 from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
+from lerobot_dextac.robots.gex_dextac.config_real_hand import RealHandConfig, opencv_camera
 from lerobot_dextac.teleoperators.gex_kinesthetic.config_gex_kinesthetic import GexKinestheticConfig
 
 HW = (24, 32)
@@ -312,13 +313,21 @@ def test_sensor_dropout_is_ridden_out_then_a_fault_torques_off():
         teleop.disconnect()
 
 
-def test_real_backend_gets_our_fields():
+def test_real_backend_gets_our_fields(tmp_path):
     pytest.importorskip("lerobot_dextac.robots.gex_dextac.real_backend")
     from lerobot_dextac.robots.gex_dextac.gex_dextac import GexDextac
 
-    robot = GexDextac(GexDextacConfig(backend="real", real_port="/dev/ttyFAKE9", real_baudrate=57600,
-                                      fixed_camera_hw=(40, 50), tactile_hw=HW))
+    real = RealHandConfig(port="/dev/ttyFAKE9", baudrate=57600, motor_ids=tuple(range(21, 32)),
+                          joint_directions=(-1.0,) + (1.0,) * 10, sensor_ids={"thumb": "t7", "index": "i7", "middle": "m7"})
+    real.cameras["thumb_tactile_left"] = opencv_camera("/dev/video9")
+    robot = GexDextac(GexDextacConfig(backend="real", real=real, fixed_camera_hw=(40, 50), tactile_hw=HW,
+                                      calibration_dir=tmp_path))
     backend = robot._make_backend()  # builds the config only; nothing is opened
     assert backend.config.port == "/dev/ttyFAKE9" and backend.config.baudrate == 57600
+    assert backend.config.motor_ids == tuple(range(21, 32)) and backend.config.joint_directions[0] == -1.0
+    assert str(backend.config.fingertip_cameras("thumb")["left"].index_or_path) == "/dev/video9"
+    # LeRobot's own calibration path (Robot.calibration_fpath, id defaulting to the world id).
+    assert backend.config.motor_calibration_path() == robot.calibration_fpath == tmp_path / "gx11.json"
+    assert backend.config.stereo_calibration_path("index") == tmp_path / "biotip" / "i7.json"
     assert tuple(backend.config.tactile_hw) == HW and tuple(backend.config.fixed_camera_hw) == (40, 50)
     assert backend.config.teaching is True

@@ -35,7 +35,7 @@ def robot_on(real_rig, tmp_path, monkeypatch):
 
     def make(mode="deployment", connect=True, **kw):
         cfg = GexDextacConfig(backend="real", mode=mode, id="gx11", calibration_dir=tmp_path, world_id=f"real-{len(made)}",
-                              real_port="/dev/fake-gx11", real_fixed_camera="7", tactile_hw=HW, fixed_camera_hw=HW, **kw)
+                              real=real_rig.config_for_robot(), tactile_hw=HW, fixed_camera_hw=HW, **kw)
         robot = make_robot_from_config(cfg)
         made.append(robot)
         if connect:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from lerobot.cameras.opencv.configuration_opencv import OpenCVCameraConfig
 from fake_dynamixel import INST_SYNC_READ
 from real_rig import REF, RIG
 from real_rig import set_joint_angles as _set_joint_angles
@@ -13,6 +14,7 @@ from real_rig import set_joint_angles as _set_joint_angles
 from lerobot_dextac.features import DEFAULT_IMAGE_HW, FINGERS, JOINT_NAMES, PAPER_IMAGE_HW
 from lerobot_dextac.robots.gex_dextac import motors
 from lerobot_dextac.robots.gex_dextac.backend import HandState
+from lerobot_dextac.robots.gex_dextac.config_real_hand import default_cameras, opencv_camera
 from lerobot_dextac.robots.gex_dextac.real_backend import RealBackendConfig, RealHandBackend, RealHandError
 from lerobot_dextac.servo import ServoSettings
 from lerobot_dextac.tactile.biotip import read_markers
@@ -146,7 +148,9 @@ def test_joint_limits_are_calibrated_range_within_urdf(rig):
 
 def test_side_by_side_device(rig, tmp_path):
     hand, scene, calib, make = rig
-    be = make(tactile_cameras={"middle": ["9"]})
+    cams = {k: v for k, v in make.__self__.config.cameras.items() if not k.startswith("middle")}
+    h, w = PAPER_IMAGE_HW
+    be = make(cameras={**cams, "middle_tactile": opencv_camera("9", (h, 2 * w))})  # one device, left|right
     be.connect()
     try:
         assert set(be.fingertips["middle"].cameras) == {"side_by_side"}
@@ -218,7 +222,7 @@ def test_wrong_baud_rate_finds_no_motor(rig):
 
 
 def test_wrong_port_names_it(tmp_path):
-    cfg = RealBackendConfig(port="/dev/does-not-exist-gx11", calibration_dir=str(tmp_path))
+    cfg = RealBackendConfig(port="/dev/does-not-exist-gx11", calibration_fpath=str(tmp_path / "gx11.json"))
     be = RealHandBackend(cfg)
     with pytest.raises(RealHandError, match=r"cannot open the Dynamixel port '/dev/does-not-exist-gx11'"):
         be.connect()
@@ -335,10 +339,17 @@ def test_config_validation_names_bad_values():
         RealBackendConfig(motor_ids=(1, 2, 3)).validate()
     with pytest.raises(ValueError, match="distinct"):
         RealBackendConfig(motor_ids=(1,) * 11).validate()
-    with pytest.raises(ValueError, match=r"tactile_cameras\['thumb'\] must list"):
-        RealBackendConfig(tactile_cameras={"thumb": ["1", "2", "3"]}).validate()
-    with pytest.raises(ValueError, match="unknown fingers"):
-        RealBackendConfig(tactile_cameras={"pinky": ["1", "2"]}).validate()
+    cams = default_cameras()
+    with pytest.raises(ValueError, match=r"'thumb_tactile_left' and 'thumb_tactile_right' .*or 'thumb_tactile'"):
+        RealBackendConfig(cameras={**cams, "thumb_tactile": opencv_camera("9")}).validate()
+    with pytest.raises(ValueError, match=r"'index_tactile_left' and 'index_tactile_right'"):
+        RealBackendConfig(cameras={k: v for k, v in cams.items() if k != "index_tactile_right"}).validate()
+    with pytest.raises(ValueError, match=r"unknown keys \['pinky_tactile_left'\]; allowed: \['fixed_rgb'"):
+        RealBackendConfig(cameras={**cams, "pinky_tactile_left": opencv_camera("1")}).validate()
+    with pytest.raises(ValueError, match=r"real.cameras\['fixed_rgb'\].fps must be set"):
+        RealBackendConfig(cameras={**cams, "fixed_rgb": OpenCVCameraConfig(index_or_path=0, width=640, height=480)}).validate()
+    with pytest.raises(ValueError, match="sensor_ids must differ"):
+        RealBackendConfig(sensor_ids={"thumb": "a", "index": "a", "middle": "b"}).validate()
     with pytest.raises(ValueError, match="goal_current_ma"):
         RealBackendConfig(motor_settings=ServoSettings(goal_current_ma=900)).validate()
 
@@ -346,5 +357,6 @@ def test_config_validation_names_bad_values():
 def test_config_is_draccus_serialisable():
     import draccus
 
-    cfg = RealBackendConfig(tactile_cameras={"thumb": ["/dev/video4", "/dev/video6"]}, teaching=False)
+    cams = {**default_cameras(), "thumb_tactile_left": opencv_camera("/dev/video4")}
+    cfg = RealBackendConfig(cameras=cams, teaching=False)
     assert draccus.decode(RealBackendConfig, draccus.encode(cfg)) == cfg

@@ -13,6 +13,7 @@ from lerobot.robots.config import RobotConfig
 
 from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
 from lerobot_dextac.features import DEFAULT_IMAGE_HW, FPS
+from lerobot_dextac.robots.gex_dextac.config_real_hand import RealHandConfig
 from lerobot_dextac.servo import ServoSettings
 from lerobot_dextac.sim.syringe import syringe_spec  # numpy only, no MuJoCo
 
@@ -70,14 +71,9 @@ class GexDextacConfig(RobotConfig):
     # (--robot.controller.mode=position|force|force_cop; gains and clamps, see TactileControllerConfig)
     controller: TactileControllerConfig = field(default_factory=TactileControllerConfig)
 
-    # ---- real hand (backend == "real"): passed to real_backend.RealBackendConfig by field name with
-    # the ``real_`` prefix removed (fields that config does not declare are ignored).
-    real_port: str = "/dev/ttyUSB0"  # Dynamixel U2D2 serial port
-    real_baudrate: int = 1_000_000
-    real_fixed_camera: str = "/dev/video0"
-    # finger -> (left, right) camera device of its BioTip stereo pair; empty = the backend's defaults.
-    real_tactile_cameras: dict[str, list[str]] = field(default_factory=dict)
-    real_biotip_calibration_dir: str | None = None
+    # ---- real hand (backend == "real"): port, motor IDs and directions, the seven cameras (LeRobot
+    # CameraConfigs), BioTip ids and calibrations (--robot.real.port=..., see config_real_hand.py)
+    real: RealHandConfig = field(default_factory=RealHandConfig)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -92,6 +88,10 @@ class GexDextacConfig(RobotConfig):
             raise ValueError(f"gex_dextac runs at {FPS} Hz (one simulated control step per frame), got fps={self.fps}")
         if not self.world_id:
             raise ValueError("world_id must be a non-empty string")
+        if self.id is None:  # names the calibration file (Robot.calibration_fpath): <calibration_dir>/<id>.json
+            self.id = self.world_id
+        if self.backend == "real":
+            self.real.validate()
         self.fixed_camera_hw = _check_hw("fixed_camera_hw", self.fixed_camera_hw)
         self.tactile_hw = _check_hw("tactile_hw", self.tactile_hw)
         self.servo.validate()  # a clear error naming the register value and its range

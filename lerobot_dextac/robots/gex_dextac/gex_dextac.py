@@ -98,7 +98,8 @@ class GexDextac(Robot):
 
     def calibrate(self) -> None:
         if self.backend is not None and hasattr(self.backend, "calibrate"):
-            self.backend.calibrate()
+            self.backend.calibrate()  # writes self.calibration_fpath (validated, atomic)
+            self.calibration = dict(getattr(self.backend, "calibration", {}))
 
     def configure(self) -> None:
         self.backend.set_teaching(self.config.mode == "teaching")
@@ -147,16 +148,12 @@ class GexDextac(Robot):
             raise
         if not hasattr(real_backend, "RealHandBackend") or not hasattr(real_backend, "RealBackendConfig"):
             raise RuntimeError("real_backend.py must define RealHandBackend and RealBackendConfig")
-        names = {f.name for f in dataclasses.fields(real_backend.RealBackendConfig)}
-        # Our real_* fields with the prefix removed, plus the settings both backends share.
-        kwargs = {k[len("real_"):]: v for k, v in dataclasses.asdict(cfg).items()
-                  if k.startswith("real_") and k[len("real_"):] in names}
+        wiring = {f.name: getattr(cfg.real, f.name) for f in dataclasses.fields(cfg.real)}
+        # The settings both backends share; the motor calibration file is LeRobot's Robot.calibration_fpath.
         shared = {"fixed_camera_hw": cfg.fixed_camera_hw, "tactile_hw": cfg.tactile_hw, "fps": cfg.fps,
-                  "teaching": cfg.mode == "teaching", "robot_id": cfg.id or cfg.world_id,
-                  "motor_settings": cfg.servo,
-                  "calibration_dir": None if cfg.calibration_dir is None else str(cfg.calibration_dir)}
-        kwargs.update({k: v for k, v in shared.items() if k in names})
-        return real_backend.RealHandBackend(real_backend.RealBackendConfig(**kwargs))
+                  "teaching": cfg.mode == "teaching", "motor_settings": cfg.servo,
+                  "calibration_fpath": str(self.calibration_fpath)}
+        return real_backend.RealHandBackend(real_backend.RealBackendConfig(**wiring, **shared))
 
     def disconnect(self) -> None:
         if self.backend is None:

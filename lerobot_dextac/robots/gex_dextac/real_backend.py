@@ -22,11 +22,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from lerobot.cameras.configs import CameraConfig
-
-from lerobot_dextac.features import DEFAULT_IMAGE_HW, FINGERS, JOINT_NAMES, PAPER_IMAGE_HW
+from lerobot_dextac.features import DEFAULT_IMAGE_HW, FINGERS, FIXED_CAMERA, JOINT_NAMES
 from lerobot_dextac.lerobot_compat import release_port_lock, set_port_baudrate
 from lerobot_dextac.robots.gex_dextac.backend import FingertipFrame, HandState
+from lerobot_dextac.robots.gex_dextac.config_real_hand import RealHandConfig
 from lerobot_dextac.servo import ServoSettings
 
 logger = logging.getLogger(__name__)
@@ -34,145 +33,37 @@ logger = logging.getLogger(__name__)
 ROBOT_NAME = "gex_dextac"
 
 
-def _opencv(device: str | int, hw: tuple[int, int], fps: int):
-    """LeRobot OpenCV camera config for a device path (``/dev/video2``) or index (``"2"``)."""
-    from lerobot.cameras.opencv.configuration_opencv import OpenCVCameraConfig  # imports cv2: keep lazy
-
-    dev = str(device)
-    index_or_path = int(dev) if dev.isdigit() else Path(dev)
-    return OpenCVCameraConfig(index_or_path=index_or_path, fps=fps, width=hw[1], height=hw[0], warmup_s=1)
-
-
 @dataclass
-class BioTipCameraSpec:
-    """Cameras and calibration of one BioTip.
+class RealBackendConfig(RealHandConfig):
+    """What :class:`RealHandBackend` runs on: the rig's wiring (:class:`RealHandConfig`, the robot's
+    ``--robot.real.*``) plus the settings the robot shares with the simulated hand."""
 
-    Cameras: either ``left`` and ``right`` (two LeRobot camera configs of any type) or
-    ``side_by_side`` (one device whose frame is left|right, split in the middle); when none is set the
-    devices come from ``RealBackendConfig.tactile_cameras`` (or the default device indices).
-    ``sensor_id`` names the physical sensor: its stereo calibration is
-    ``<biotip_calibration_dir>/<sensor_id>.json`` unless ``calibration_file`` is set, and a file
-    written for another sensor id is refused."""
-
-    sensor_id: str = ""
-    left: CameraConfig | None = None
-    right: CameraConfig | None = None
-    side_by_side: CameraConfig | None = None
-    calibration_file: str | None = None
-
-    def validate(self, finger: str) -> None:
-        if not self.sensor_id:
-            raise ValueError(f"sensors.{finger}.sensor_id is empty: name the physical BioTip (e.g. 'biotip-{finger}')")
-        if (self.left is None) != (self.right is None) or (self.left is not None and self.side_by_side is not None):
-            raise ValueError(
-                f"sensors.{finger}: give both 'left' and 'right' camera configs, or one 'side_by_side' config, or "
-                f"none (then tactile_cameras is used); got left={self.left is not None}, right={self.right is not None}, "
-                f"side_by_side={self.side_by_side is not None}"
-            )
-
-
-def _default_sensors() -> dict[str, BioTipCameraSpec]:
-    return {f: BioTipCameraSpec(sensor_id=f"biotip-{f}") for f in FINGERS}
-
-
-@dataclass
-class RealBackendConfig:
-    """Real GX11 + BioTip hardware, used by ``GexDextac`` when ``backend=real`` (the robot passes its
-    ``real_*`` fields here with the prefix removed, plus ``tactile_hw``, ``fixed_camera_hw``, ``fps``)."""
-
-    port: str = "/dev/ttyUSB0"  # U2D2 / serial adapter of the Dynamixel bus
-    baudrate: int = 1_000_000
-    motor_ids: tuple[int, ...] = tuple(range(1, 12))  # GX11 joint order: thumb 1-3, index 4-7, middle 8-11
-    # +1 / -1 per joint: sign between motor ticks and the URDF joint angle (horn orientation).
-    joint_directions: tuple[float, ...] = (1.0,) * 11
-    # Motor calibration: <calibration_dir>/<robot_id>.json. None: LeRobot's default
-    # ($HF_LEROBOT_CALIBRATION/robots/gex_dextac); pass the robot's calibration_dir and id.
-    calibration_dir: str | None = None
-    robot_id: str = "gx11"
-    # Stereo calibrations <biotip_calibration_dir>/<sensor_id>.json; None: <calibration_dir>/biotip.
-    biotip_calibration_dir: str | None = None
+    # Motor calibration file: the robot's ``Robot.calibration_fpath``. None: LeRobot's default,
+    # $HF_LEROBOT_CALIBRATION/robots/gex_dextac/gx11.json.
+    calibration_fpath: str | None = None
     motor_settings: ServoSettings = field(default_factory=ServoSettings)
-    sensors: dict[str, BioTipCameraSpec] = field(default_factory=_default_sensors)
-    # finger -> [left, right] OpenCV devices (path or index), or [one side-by-side device]; used for
-    # sensors without explicit camera configs. Missing fingers: indices 1+2k, 2+2k (k = 0, 1, 2).
-    tactile_cameras: dict[str, list[str]] = field(default_factory=dict)
-    tactile_camera_hw: tuple[int, int] = PAPER_IMAGE_HW  # (H, W) each tactile camera delivers (per side)
-    fixed_camera: str | None = "/dev/video0"  # OpenCV device of the fixed RGB camera; None: none
     fixed_camera_hw: tuple[int, int] = DEFAULT_IMAGE_HW  # (H, W) of fixed_rgb in observations (resized)
     tactile_hw: tuple[int, int] = DEFAULT_IMAGE_HW  # (H, W) of the tactile images in observations (resized)
     fps: int = 30
     teaching: bool = True  # True: torque off (kinesthetic teaching); False: deployment, servo on
-    camera_timeout_ms: float = 200.0  # wait per frame before counting it as missed
-    max_missed_frames: int = 15  # consecutive missed frames (0.5 s at 30 Hz) before a camera is declared dead
-    min_valid_fraction: float = 0.5  # fewer tracked markers than this fraction: sensor unhealthy
-    bus_retries: int = 2  # a lost or CRC-corrupt reply is retried this often before it counts as a fault
-    # Read Hardware_Error_Status every control step: LeRobot's sync read drops the status packets' alert
-    # bit, so an overloaded or overheated motor (which switches itself off) is seen only this way.
-    check_hardware_errors: bool = True
-
-    def resolved_calibration_dir(self) -> Path:
-        if self.calibration_dir:
-            return Path(self.calibration_dir).expanduser()
-        from lerobot.utils.constants import HF_LEROBOT_CALIBRATION, ROBOTS
-
-        return HF_LEROBOT_CALIBRATION / ROBOTS / ROBOT_NAME
 
     def motor_calibration_path(self) -> Path:
-        return self.resolved_calibration_dir() / f"{self.robot_id}.json"
+        if self.calibration_fpath:
+            return Path(self.calibration_fpath).expanduser()
+        from lerobot.utils.constants import HF_LEROBOT_CALIBRATION, ROBOTS
+
+        return HF_LEROBOT_CALIBRATION / ROBOTS / ROBOT_NAME / "gx11.json"
 
     def stereo_calibration_path(self, finger: str) -> Path:
-        spec = self.sensors[finger]
-        if spec.calibration_file:
-            return Path(spec.calibration_file).expanduser()
-        base = Path(self.biotip_calibration_dir).expanduser() if self.biotip_calibration_dir else (
-            self.resolved_calibration_dir() / "biotip")
-        return base / f"{spec.sensor_id}.json"
-
-    def camera_configs(self, finger: str) -> dict:
-        """{"left": cfg, "right": cfg} or {"side_by_side": cfg} for one fingertip."""
-        spec = self.sensors[finger]
-        if spec.side_by_side is not None:
-            return {"side_by_side": spec.side_by_side}
-        if spec.left is not None:
-            return {"left": spec.left, "right": spec.right}
-        k = FINGERS.index(finger)
-        devices = list(self.tactile_cameras.get(finger, [str(1 + 2 * k), str(2 + 2 * k)]))
-        h, w = self.tactile_camera_hw
-        if len(devices) == 1:
-            return {"side_by_side": _opencv(devices[0], (h, 2 * w), self.fps)}
-        if len(devices) == 2:
-            return {"left": _opencv(devices[0], (h, w), self.fps), "right": _opencv(devices[1], (h, w), self.fps)}
-        raise ValueError(
-            f"tactile_cameras[{finger!r}] must list [left, right] devices or [one side-by-side device], got {devices}"
-        )
+        if finger in self.biotip_calibration_files:
+            return Path(self.biotip_calibration_files[finger]).expanduser()
+        base = (Path(self.biotip_calibration_dir).expanduser() if self.biotip_calibration_dir
+                else self.motor_calibration_path().parent / "biotip")
+        return base / f"{self.sensor_ids[finger]}.json"
 
     def validate(self) -> None:
-        from lerobot_dextac.robots.gex_dextac import motors
-
-        motors.check_motor_ids(self.motor_ids)
-        motors.check_directions(self.joint_directions)
+        super().validate()
         self.motor_settings.validate()
-        from lerobot.motors.dynamixel.tables import AVAILABLE_BAUDRATES
-
-        if self.baudrate not in AVAILABLE_BAUDRATES:
-            raise ValueError(f"baudrate {self.baudrate} is not a Dynamixel baud rate; allowed: {AVAILABLE_BAUDRATES}")
-        if set(self.sensors) != set(FINGERS):
-            raise ValueError(f"sensors must have exactly the keys {list(FINGERS)}, got {sorted(self.sensors)}")
-        unknown = sorted(set(self.tactile_cameras) - set(FINGERS))
-        if unknown:
-            raise ValueError(f"tactile_cameras has unknown fingers {unknown}; allowed: {list(FINGERS)}")
-        for finger, spec in self.sensors.items():
-            spec.validate(finger)
-            self.camera_configs(finger)
-        ids = [s.sensor_id for s in self.sensors.values()]
-        if len(set(ids)) != len(ids):
-            raise ValueError(f"sensor_id values must differ between fingertips, got {ids}")
-        if not 0.0 < self.min_valid_fraction <= 1.0:
-            raise ValueError(f"min_valid_fraction must be in (0, 1], got {self.min_valid_fraction}")
-        if self.max_missed_frames < 1:
-            raise ValueError(f"max_missed_frames must be >= 1, got {self.max_missed_frames}")
-        if not 0 <= self.bus_retries <= 10:
-            raise ValueError(f"bus_retries must be in [0, 10], got {self.bus_retries}")
 
 
 class RealHandError(RuntimeError):
@@ -228,14 +119,14 @@ def _resize(img: np.ndarray, hw: tuple[int, int]) -> np.ndarray:
 class _Fingertip:
     """One BioTip: its camera(s), tracker, and missed-frame count."""
 
-    def __init__(self, finger: str, spec: BioTipCameraSpec, cameras: dict, tracker):
-        self.finger, self.spec, self.cameras, self.tracker = finger, spec, cameras, tracker
+    def __init__(self, finger: str, sensor_id: str, cameras: dict, tracker):
+        self.finger, self.sensor_id, self.cameras, self.tracker = finger, sensor_id, cameras, tracker
         self.missed = 0
 
     def grab(self, timeout_ms: float) -> tuple[np.ndarray, np.ndarray]:
         from lerobot_dextac.tactile.stereo import split_side_by_side
 
-        name = f"{self.finger} BioTip {self.spec.sensor_id!r}"
+        name = f"{self.finger} BioTip {self.sensor_id!r}"
         if "side_by_side" in self.cameras:
             return split_side_by_side(_read_frame(self.cameras["side_by_side"], f"{name} side-by-side camera", timeout_ms))
         return (
@@ -358,8 +249,8 @@ class RealHandBackend:
     def _open_cameras(self) -> None:
         from lerobot_dextac.tactile.stereo import BioTipTracker, StereoCalibration, TrackerConfig
 
-        if self.config.fixed_camera:
-            cam = self._camera_factory({"fixed": _opencv(self.config.fixed_camera, PAPER_IMAGE_HW, self.config.fps)})["fixed"]
+        if FIXED_CAMERA in self.config.cameras:
+            cam = self._camera_factory({FIXED_CAMERA: self.config.cameras[FIXED_CAMERA]})[FIXED_CAMERA]
             self.fixed_camera = cam
             try:
                 cam.connect()
@@ -367,23 +258,23 @@ class RealHandBackend:
                 raise RealHandError(f"fixed camera ({_describe(cam)}) failed to open: {err}") from err
         tracker_cfg = TrackerConfig(min_valid_fraction=self.config.min_valid_fraction)
         for finger in FINGERS:
-            spec = self.config.sensors[finger]
-            calib = StereoCalibration.load(self.config.stereo_calibration_path(finger), expected_sensor_id=spec.sensor_id)
-            cams = self._camera_factory(self.config.camera_configs(finger))
-            tip = _Fingertip(finger, spec, cams, BioTipTracker(calib, tracker_cfg))
+            sensor_id = self.config.sensor_ids[finger]
+            calib = StereoCalibration.load(self.config.stereo_calibration_path(finger), expected_sensor_id=sensor_id)
+            cams = self._camera_factory(self.config.fingertip_cameras(finger))
+            tip = _Fingertip(finger, sensor_id, cams, BioTipTracker(calib, tracker_cfg))
             self.fingertips[finger] = tip  # registered before connecting, so a failure closes it too
             for side, cam in cams.items():
                 try:
                     cam.connect()
                 except Exception as err:
                     raise RealHandError(
-                        f"{finger} BioTip {spec.sensor_id!r}: {side} camera ({_describe(cam)}) failed to open: {err}"
+                        f"{finger} BioTip {sensor_id!r}: {side} camera ({_describe(cam)}) failed to open: {err}"
                     ) from err
             try:
                 left, right = tip.grab(self.config.camera_timeout_ms * 5)
                 tip.tracker.tare(left, right)  # P_i(0): the gel must be untouched now
             except (_MissedFrame, RuntimeError, ValueError) as err:
-                raise RealHandError(f"{finger} BioTip {spec.sensor_id!r}: cannot tare: {err}") from None
+                raise RealHandError(f"{finger} BioTip {sensor_id!r}: cannot tare: {err}") from None
 
     def disconnect(self) -> None:
         """Torque off, close the bus and the cameras. Safe to call twice."""

@@ -4,3 +4,12 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+# LeRobot's home (calibrations, the robot's marker logs) in a fresh folder per test session, never the user's.
+if "HF_LEROBOT_HOME" not in os.environ:
+    import atexit
+    import shutil
+    import tempfile
+
+    os.environ["HF_LEROBOT_HOME"] = tempfile.mkdtemp(prefix="lerobot_home_")
+    atexit.register(shutil.rmtree, os.environ["HF_LEROBOT_HOME"], ignore_errors=True)

@@ -83,6 +83,7 @@ def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.n
     for j, f in enumerate(FINGERS):
         ref = refs.get(f)
         ref = biotip.dome_markers() if ref is None else ref
+        gain_f = gain.get(f, biotip.FORCE_GAIN_N_PER_MM) if isinstance(gain, dict) else gain
         for r in range(t):
             stored_f = state[r, idx[f"{f}.force_n"]]
             stored_c = state[r, [idx[f"{f}.cop_x_mm"], idx[f"{f}.cop_y_mm"]]]
@@ -90,7 +91,7 @@ def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.n
             # A marker displaced by the press threshold to within float32 rounding can fall on either side
             # of eq. (2) once stored: accept the reading with the threshold nudged by THRESHOLD_SLACK_MM.
             for th in (thr, thr - THRESHOLD_SLACK_MM, thr + THRESHOLD_SLACK_MM):
-                reading = biotip.read_markers(clouds[f][r], ref, threshold_mm=th, force_gain_n_per_mm=gain)
+                reading = biotip.read_markers(clouds[f][r], ref, threshold_mm=th, force_gain_n_per_mm=gain_f)
                 err = (abs(reading.force_n - stored_f), float(np.max(np.abs(reading.cop_mm - stored_c))))
                 if best is None or max(err[0] / FORCE_TOL_N, err[1] / COP_TOL_MM) < max(best[0] / FORCE_TOL_N, best[1] / COP_TOL_MM):
                     best = err

@@ -139,10 +139,14 @@ def read_episode_log(root: str | Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def write_biotip_meta(root: str | Path, reference_mm: dict, force_gain_n_per_mm: float, press_threshold_mm: float) -> None:
+def write_biotip_meta(root: str | Path, reference_mm: dict, force_gain_n_per_mm: float | dict[str, float],
+                      press_threshold_mm: float) -> None:
+    """``force_gain_n_per_mm``: one gain, or one per finger (real sensors calibrated apart)."""
     path = Path(root) / BIOTIP_META
+    gain = ({f: float(g) for f, g in force_gain_n_per_mm.items()} if isinstance(force_gain_n_per_mm, dict)
+            else float(force_gain_n_per_mm))
     path.write_text(json.dumps({
-        "force_gain_n_per_mm": float(force_gain_n_per_mm), "press_threshold_mm": float(press_threshold_mm),
+        "force_gain_n_per_mm": gain, "press_threshold_mm": float(press_threshold_mm),
         "reference_markers_mm": {f: [[round(float(v), 6) for v in p] for p in ref] for f, ref in reference_mm.items()},
     }))
 

@@ -112,7 +112,8 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
     first = dataset.meta.total_episodes
     world_id = f"demos-{uuid.uuid4().hex[:8]}"  # private world: never shared with another robot in-process
     robot = GexDextac(GexDextacConfig(world_id=world_id, syringe_ml=size_ml, seed=seed + first, start=start,
-                                      fixed_camera_hw=image_hw, tactile_hw=image_hw, mode="teaching"))
+                                      fixed_camera_hw=image_hw, tactile_hw=image_hw, mode="teaching",
+                                      log_markers=False))  # the clouds go straight into the dataset here
     teleop = GexKinesthetic(GexKinestheticConfig(world_id=world_id))
     log = read_episode_log(root)
     task = task_text(size_ml)

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import lerobot_dextac  # noqa: F401
-from lerobot_dextac.features import CAMERAS, FINGERS, STATE_KEYS
+from lerobot_dextac.features import CAMERAS, FINGERS, STATE_KEYS, marker_cloud_key, marker_valid_key
 
 HW = (48, 64)
 BIN = Path(sys.executable).parent
@@ -135,8 +135,9 @@ def test_lerobot_record_cli_two_episodes(tmp_path):
     root = tmp_path / "rec"
     cmd = [exe, "--robot.type=gex_dextac", "--teleop.type=gex_kinesthetic", "--dataset.repo_id=local/dextac_30ml",
            f"--dataset.root={root}", "--dataset.num_episodes=2", "--dataset.single_task=Inject the 30 mL syringe",
-           "--dataset.push_to_hub=false", "--dataset.episode_time_s=1.5", "--dataset.reset_time_s=0",
-           "--play_sounds=false", f"--robot.fixed_camera_hw=[{HW[0]},{HW[1]}]", f"--robot.tactile_hw=[{HW[0]},{HW[1]}]"]
+           "--dataset.push_to_hub=false", "--dataset.episode_time_s=1.5", "--dataset.reset_time_s=0.3",
+           "--play_sounds=false", f"--robot.fixed_camera_hw=[{HW[0]},{HW[1]}]", f"--robot.tactile_hw=[{HW[0]},{HW[1]}]",
+           f"--robot.marker_log_dir={tmp_path / 'marker_logs'}"]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env={**os.environ, "MUJOCO_GL": "egl"})
     elapsed = time.perf_counter() - t0
@@ -161,6 +162,17 @@ def test_lerobot_record_cli_two_episodes(tmp_path):
     assert np.isfinite(item["action"].numpy()).all()
     for f in FINGERS:
         assert f"{f}.force_n" in feats["action"]["names"]
+    # The README's one-line follow-up: the robot's logged marker clouds joined in, frame by frame.
+    add = subprocess.run([str(BIN / "lerobot-dextac-add-markers"), str(root), "--logs", str(tmp_path / "marker_logs")],
+                         capture_output=True, text=True, timeout=240)
+    assert add.returncode == 0, add.stderr[-3000:]
+    report = json.loads(add.stdout)
+    assert report["added"] and report["frames"] == len(ep) and report["consistency"]["ok"], report
+    ds = LeRobotDataset("local/dextac_30ml", root=root)
+    item = ds[int(np.flatnonzero(ep == 1)[0])]
+    for f in FINGERS:
+        assert item[marker_cloud_key(f)].shape == (415, 3) and item[marker_valid_key(f)].shape == (415,)
+        assert np.isfinite(item[marker_cloud_key(f)].numpy()).all()
 
 
 def test_record_in_process_sensor_failure_keeps_saved_episode(tmp_path, monkeypatch):

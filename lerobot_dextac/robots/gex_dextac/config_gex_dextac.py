@@ -63,6 +63,13 @@ class GexDextacConfig(RobotConfig):
     # out by repeating its last good frame (0.5 s at 30 Hz) before a SensorFault stops the hand.
     max_held_sensor_frames: int = 15
 
+    # ---- marker clouds: lerobot-record cannot store the three (415, 3) clouds (LeRobot takes every
+    # tuple-shaped feature for a camera), so the robot logs them per observation and
+    # `lerobot-dextac-add-markers ROOT` adds them to the recorded dataset (see marker_log.py).
+    log_markers: bool = True
+    # Folder of the marker logs; None: $HF_LEROBOT_HOME/marker_logs/gex_dextac/<id>.
+    marker_log_dir: str | None = None
+
     # ---- the XL330 servos, both backends: registers written on the real hand, torque ceiling of the
     # simulated one (--robot.servo.goal_current_ma=...; see lerobot_dextac.servo)
     servo: ServoSettings = field(default_factory=ServoSettings)

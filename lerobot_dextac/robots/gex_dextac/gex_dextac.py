@@ -68,6 +68,7 @@ class GexDextac(Robot):
         self._controller = None  # built on first deployment command (loads Pinocchio)
         self.last_controller_step = None
         self._hold: SensorHold | None = None  # built at connect (a fresh count per connection)
+        self._marker_log = None  # MarkerLogWriter of this connection (log_markers)
 
     # ------------------------------------------------------------------ features
     @cached_property
@@ -116,6 +117,8 @@ class GexDextac(Robot):
             raise
         self.backend = backend
         self._hold = SensorHold(self.config.max_held_sensor_frames, sim_backend.SensorFault)
+        if self.config.log_markers:
+            self._open_marker_log()
         self.world.extra["max_held_sensor_frames"] = self.config.max_held_sensor_frames  # the teleop's reads too
         try:
             if calibrate and not self.is_calibrated:
@@ -155,7 +158,22 @@ class GexDextac(Robot):
                   "calibration_fpath": str(self.calibration_fpath)}
         return real_backend.RealHandBackend(real_backend.RealBackendConfig(**wiring, **shared))
 
+    def _open_marker_log(self) -> None:
+        from lerobot_dextac.robots.gex_dextac import marker_log
+
+        cfg = self.config
+        params = self.backend.tactile_parameters() if hasattr(self.backend, "tactile_parameters") else {}
+        header = {"robot": self.name, "robot_id": self.id, "backend": cfg.backend, "mode": cfg.mode,
+                  "syringe_ml": cfg.syringe_ml, "seed": cfg.seed, "tactile": params}
+        log_dir = cfg.marker_log_dir or marker_log.default_log_dir(str(self.id))
+        self._marker_log = marker_log.MarkerLogWriter(log_dir, header)
+        logger.info("%s: marker clouds logged to %s (add them to a recorded dataset with "
+                    "`lerobot-dextac-add-markers ROOT`)", self, self._marker_log.rows_path)
+
     def disconnect(self) -> None:
+        if self._marker_log is not None:
+            self._marker_log.close()
+            self._marker_log = None
         if self.backend is None:
             return
         try:
@@ -213,6 +231,9 @@ class GexDextac(Robot):
             for s in STEREO_SIDES:
                 obs[tactile_camera(f, s)] = np.ascontiguousarray(tip.images[s], dtype=np.uint8)
         obs[FIXED_CAMERA] = np.ascontiguousarray(state.fixed_rgb, dtype=np.uint8)
+        if self._marker_log is not None:
+            self._marker_log.append(np.array([obs[k] for k in STATE_KEYS], dtype=np.float32),
+                                    {f: state.fingertips[f].markers_mm for f in FINGERS})
         return {k: obs[k] for k in self.observation_features}
 
     # ------------------------------------------------------------------ action

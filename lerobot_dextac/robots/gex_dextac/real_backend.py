@@ -466,6 +466,20 @@ class RealHandBackend:
         with self._hardware("commanding joints"):
             self.bus.sync_write("Goal_Position", {n: int(t) for n, t in zip(JOINT_NAMES, ticks)}, normalize=False)
 
+    def tactile_parameters(self) -> dict:
+        """What the force/CoP readout uses now (as the simulated hand's): reference clouds P_i(0) captured at
+        the last tare (mm), the force gain (N/mm; per finger when the sensors' calibrations differ) and the
+        press threshold (mm) of eqs. (1)-(4)."""
+        from lerobot_dextac.tactile import biotip
+
+        gains = {f: float(tip.tracker.calib.force_gain_n_per_mm) for f, tip in self.fingertips.items()}
+        thr = {tip.tracker.cfg.press_threshold_mm for tip in self.fingertips.values()} - {None}
+        return {"reference_mm": {f: np.asarray(tip.tracker.reference_mm, dtype=np.float64).copy()
+                                 for f, tip in self.fingertips.items() if tip.tracker.reference_mm is not None},
+                "force_gain_n_per_mm": (gains if len(set(gains.values())) > 1 else
+                                        next(iter(gains.values()), biotip.FORCE_GAIN_N_PER_MM)),
+                "press_threshold_mm": float(thr.pop()) if thr else biotip.PRESS_THRESHOLD_MM}
+
     def retare(self) -> None:
         """Capture new reference clouds P_i(0) (gel untouched)."""
         with self._hardware("re-taring the BioTips"):

@@ -20,7 +20,8 @@ export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
 rm -rf "$D"
 mkdir -p "$D"
 echo "== 1/4 recording $DEMO_EPISODES demonstrations (${SIZE} mL) =="
-"$BIN/lerobot-dextac-demos" --sizes "$SIZE" --episodes "$DEMO_EPISODES" --root "$D/data" --workers 2
+"$BIN/lerobot-dextac-demos" --sizes="[$SIZE]" --dataset.num_episodes="$DEMO_EPISODES" \
+  --dataset.root="$D/data/dextac_${SIZE}ml" --workers=2
 
 echo "== 2/4 training dextac_act for $TRAIN_STEPS steps =="
 "$BIN/lerobot-train" --config_path=configs/policy/dextac_act.yaml \

@@ -4,12 +4,13 @@ each function checks the layout it was written for and falls back (or says so) w
 
 | reach | why | upstream change that removes it |
 |---|---|---|
-| :func:`install_fast_chunk_queries`: replaces ``DatasetReader._query_hf_dataset`` | the stock query formats whole rows, so an ACT chunk of a PNG-image dataset decodes every image of 100 frames (37 s per batch of 8 here; 1.3 ms column-first) | select the queried column first (``hf_dataset.select_columns([key])[indices]``) in ``_query_hf_dataset`` |
+| :func:`install_fast_chunk_queries`: replaces ``DatasetReader._query_hf_dataset`` when a ``dextac_act`` policy is built (``--policy.fast_chunk_queries=false`` keeps LeRobot's); keys it cannot serve go to LeRobot's method | ``hf_dataset[key][indices]`` (a ``datasets`` 4.x ``Column``) formats whole rows, so an ACT chunk decodes the marker clouds of 100 frames: training on a DexTac video dataset runs at 0.2x (3.7 s of data loading per batch of 8), with PNG images 37 s per batch; column-first 1 ms per chunk | select the queried column first (``hf_dataset.select_columns([key])[indices]``) in ``_query_hf_dataset`` (or make ``datasets``' ``Column.__getitem__`` format one column) |
 | :func:`eval_output_dir`: reads ``cfg.output_dir`` of ``lerobot_eval.eval_main`` up the call stack | envs get no run folder for their per-episode outcome records (only a fallback: ``--env.outcome_dir`` and ``$DEXTAC_OUTCOME_DIR`` come first) | pass ``output_dir`` to ``EnvConfig.create_envs`` / ``make_env`` |
 | :func:`lazy_async_vector_env`: imports ``lerobot.envs.utils._LazyAsyncVectorEnv`` | our ``create_envs`` must build the same lazy forkserver vector env LeRobot's own envs get | export it (or a ``make_vector_env(fns, async_)`` helper) from ``lerobot.envs.utils`` |
 | :func:`listen_for_episode_announcements`: matches lerobot-record's ``"Recording episode N"`` log line | a simulated teaching session must start the next demonstration when lerobot-record starts an episode; the robot is told nothing else. If the line is never seen, a session that has held a finished demonstration for 20 s warns once, naming `--teleop.hold_frames` / `--teleop.new_demo_after_pause_s` | an episode-start hook on ``Robot`` / ``Teleoperator`` (e.g. ``on_episode_start(index)``) called by ``record_loop`` |
 | :func:`replace_action_stats`: writes ``dataset_meta.stats["action"]`` from the policy constructor | lerobot-train normalises the action with the dataset's absolute-joint stats; ``dextac_act`` predicts [Δq, F, CoP] and needs their stats on every path (train, fine-tune, eval) | let a policy declare the stats of its targets (a ``PreTrainedPolicy.target_stats(dataset_meta)`` hook used by ``make_pre_post_processors``) |
 | :func:`set_port_baudrate`, :func:`release_port_lock`: ``port_handler.baudrate`` and ``is_using`` of the Dynamixel SDK | the SDK opens the port at the handler's stored rate, and a transfer that raised leaves its lock set, so a torque-off after a failure would be refused | a ``baudrate`` argument to ``DynamixelMotorsBus.connect`` and a lock reset on error in ``MotorsBus`` |
+| :func:`aggregate_datasets`: LeRobot's ``aggregate_datasets`` with ``aggregate_data`` told the data holds images | for a dataset without PNG images (video, the demos' default) LeRobot copies the data files through pandas, which cannot write the (415, 3) marker-cloud arrays (``ArrowTypeError``); its image path reads and writes them through ``datasets`` with the features schema. (``convert_image_to_video_dataset`` has the same pandas round trip) | use the ``datasets`` read/write with ``hf_features`` for every dataset in ``aggregate_data`` (and in ``dataset_tools._copy_data_without_images``) |
 | ``GexDextac.cameras = {}`` (public, listed for completeness) | lerobot-record sizes its image-writer threads by ``len(robot.cameras)``; the hand's images come from the backend, and on 2 cores writer threads were no faster | a ``--dataset.num_image_writer_threads_per_camera``-independent total, or a robot-declared image count |
 """
 
@@ -50,6 +51,33 @@ def install_fast_chunk_queries() -> bool:
     _FAST_QUERIES = True
     logger.info("lerobot_dextac: column-first action-chunk queries installed in LeRobot's dataset reader")
     return True
+
+
+class _WithImages:
+    """``dst_meta`` as ``aggregate_data`` sees it: every attribute LeRobot's, ``image_keys`` non-empty."""
+
+    def __init__(self, meta):
+        self._meta = meta
+
+    def __getattr__(self, name):
+        return ["<array features>"] if name == "image_keys" else getattr(self._meta, name)
+
+
+def aggregate_datasets(*args, **kwargs):
+    """LeRobot's ``aggregate_datasets``, its data files copied through ``datasets`` with the features schema
+    (the path LeRobot takes for image datasets), so 2-D array features survive in video datasets too."""
+    from lerobot.datasets import aggregate
+
+    original = aggregate.aggregate_data
+
+    def aggregate_data(src_meta, dst_meta, *a, **kw):
+        return original(src_meta, _WithImages(dst_meta), *a, **kw)
+
+    aggregate.aggregate_data = aggregate_data
+    try:
+        return aggregate.aggregate_datasets(*args, **kwargs)
+    finally:
+        aggregate.aggregate_data = original
 
 
 # ---- envs ----------------------------------------------------------------------------------------

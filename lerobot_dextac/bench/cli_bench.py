@@ -45,7 +45,7 @@ def _env() -> dict:
     return {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
 
 
-def _train_once(policy: str, args, workers: int, out: Path) -> dict:
+def _train_once(policy: str, args, workers: int, out: Path, extra_args: tuple[str, ...] = ()) -> dict:
     common = [f"--dataset.repo_id={args.train_repo_id}", f"--dataset.root={args.train_e2e}",
               f"--batch_size={args.train_batch_size}", f"--steps={args.train_steps}", f"--num_workers={workers}",
               "--log_freq=1", "--save_checkpoint=false", "--wandb.enable=false", "--policy.push_to_hub=false",
@@ -57,7 +57,7 @@ def _train_once(policy: str, args, workers: int, out: Path) -> dict:
         # as dextac_act gets when the weights are not in the local cache.
         extra = ["--policy.type=act", "--policy.pretrained_backbone_weights=null", "--policy.dim_model=256"]
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_train", *extra, *common],
+    proc = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_train", *extra, *common, *extra_args],
                           capture_output=True, text=True, env=_env(), timeout=7200)
     wall = time.perf_counter() - t0
     log = proc.stdout + proc.stderr

@@ -103,6 +103,9 @@ def card_description(info: dict, episodes: list[dict] | None = None, notes: str 
     return "\n".join(lines)
 
 
+CARD_TAGS = ["dextac", "tactile", "dexterous-hand", "kinesthetic-teaching"]
+
+
 def write_card(root: str | Path, repo_id: str | None = None, episodes: list[dict] | None = None, notes: str = "",
                license: str = "apache-2.0") -> Path:
     """Write README.md (dataset card) into the dataset root from its meta/info.json."""
@@ -111,10 +114,22 @@ def write_card(root: str | Path, repo_id: str | None = None, episodes: list[dict
     root = Path(root)
     info = json.loads((root / "meta" / "info.json").read_text())
     card = create_lerobot_dataset_card(
-        tags=["dextac", "tactile", "dexterous-hand", "kinesthetic-teaching"], license=license, repo_id=repo_id,
+        tags=CARD_TAGS, license=license, repo_id=repo_id,
         dataset_description=card_description(info, episodes, notes),
         dataset_structure=f"[meta/info.json](meta/info.json):\n```json\n{json.dumps(info, indent=2)}\n```\n",
     )
     path = root / "README.md"
     path.write_text(str(card))
     return path
+
+
+def push_dataset(root: str | Path, repo_id: str, tags: list[str] | None = None, private: bool | None = None,
+                 episodes: list[dict] | None = None) -> None:
+    """Upload the dataset at ``root`` as ``repo_id`` with LeRobot's ``push_to_hub``, the card carrying our
+    feature table and per-episode outcomes (what lerobot-record's ``--dataset.push_to_hub`` does)."""
+    from lerobot.datasets import LeRobotDataset
+
+    ds = LeRobotDataset(repo_id, root=root)
+    info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    ds.push_to_hub(tags=[*CARD_TAGS, *(tags or [])], private=private,
+                   dataset_description=card_description(info, episodes))

@@ -26,7 +26,7 @@ Two recorders write DexTac datasets, and a kill (``kill -9``, power cut) leaves 
    (LeRobot's ``aggregate_stats`` over the kept episodes' own stats) and the sidecar log.
 
 Every file it replaces or drops goes into ``<root>/.repair/`` first (nothing is deleted). Then
-``LeRobotDataset`` opens it and ``lerobot-record --resume=true`` or ``lerobot-dextac-demos --resume``
+``LeRobotDataset`` opens it and ``lerobot-record --resume=true`` or ``lerobot-dextac-demos --resume=true``
 continues it. Repairing a repaired dataset changes nothing.
 """
 

@@ -61,10 +61,12 @@ def _to_hwc_uint8(x) -> np.ndarray:
 
 
 def filter_dataset(src_root: str | Path, dst_root: str | Path, threshold_deg: float = PAPER_THRESHOLD_DEG,
-                   src_repo_id: str = "local/dextac", dst_repo_id: str | None = None, min_frames: int = 1) -> dict:
+                   src_repo_id: str = "local/dextac", dst_repo_id: str | None = None, min_frames: int = 1,
+                   use_videos: bool | None = None) -> dict:
     """Write the kept frames of ``src_root`` into a new dataset at ``dst_root`` (must not exist).
 
-    Episodes left with fewer than ``min_frames`` frames are dropped. Returns a summary with the kept
+    Episodes left with fewer than ``min_frames`` frames are dropped. ``use_videos``: store the images as
+    video (True) or PNG (False); None keeps the source's storage. Returns a summary with the kept
     fraction per episode. The source is only read.
     """
     from lerobot.datasets import LeRobotDataset
@@ -79,8 +81,13 @@ def filter_dataset(src_root: str | Path, dst_root: str | Path, threshold_deg: fl
         raise ValueError("filter output must differ from the source dataset")
     src = LeRobotDataset(src_repo_id, root=src_root)
     mask = keep_mask(src, threshold_deg)
-    features = {k: v for k, v in src.meta.features.items() if k not in DEFAULT_KEYS}
-    use_videos = any(v["dtype"] == "video" for v in features.values())
+    features = {k: dict(v) for k, v in src.meta.features.items() if k not in DEFAULT_KEYS}
+    src_videos = any(v["dtype"] == "video" for v in features.values())
+    use_videos = src_videos if use_videos is None else bool(use_videos)
+    for ft in features.values():
+        if ft["dtype"] in ("image", "video") and ft["dtype"] != ("video" if use_videos else "image"):
+            ft["dtype"] = "video" if use_videos else "image"
+            ft.pop("info", None)  # codec facts of the source's videos; LeRobot writes the new ones
     if dst_root.is_dir():
         dst_root.rmdir()
     dst = LeRobotDataset.create(dst_repo_id or f"{src_repo_id}_filtered", src.fps, features, root=dst_root,
@@ -89,7 +96,8 @@ def filter_dataset(src_root: str | Path, dst_root: str | Path, threshold_deg: fl
     tasks = {int(i): str(t) for t, i in zip(src.meta.tasks.index, src.meta.tasks["task_index"], strict=True)}
     ep_col = np.asarray(src.hf_dataset.select_columns(["episode_index"]).with_format("numpy")["episode_index"])
     log = {e["episode_index"]: e for e in read_episode_log(src_root)}
-    summary = {"threshold_deg": threshold_deg, "src_frames": int(len(mask)), "kept_frames": 0, "episodes": []}
+    summary = {"threshold_deg": threshold_deg, "repo_id": dst.repo_id, "root": str(dst_root), "video": use_videos,
+               "src_frames": int(len(mask)), "kept_frames": 0, "episodes": []}
     new_log = []
     from tqdm import tqdm
 
@@ -103,8 +111,8 @@ def filter_dataset(src_root: str | Path, dst_root: str | Path, threshold_deg: fl
             for r in rows:
                 # Image datasets: read the stored PNGs straight from the table (LeRobot's __getitem__ turns
                 # them into float CHW tensors, several times slower here); videos need LeRobot's decoder.
-                item = src[int(r)] if use_videos else raw[int(r)]
-                frame = {"task": item["task"] if use_videos else tasks[int(item["task_index"])]}
+                item = src[int(r)] if src_videos else raw[int(r)]
+                frame = {"task": item["task"] if src_videos else tasks[int(item["task_index"])]}
                 for k, ft in features.items():
                     v = item[k]
                     if ft["dtype"] in ("image", "video"):

@@ -140,10 +140,11 @@ def build_stages(suite: str, scale_name: str, out: Path) -> list[Stage]:
         cfg = {**common, "size_ml": size, "seeds": seeds}
 
         def run_demos(d: Path, st: Stage, size=size, seeds=seeds):
-            cmd = [_bin("lerobot-dextac-demos"), "--sizes", str(size), "--episodes", str(len(seeds)),
-                   "--root", str(d), "--seed", str(seeds[0]), "--image-hw", *map(str, scale.image_hw)]
+            h, w = scale.image_hw
+            cmd = [_bin("lerobot-dextac-demos"), f"--sizes=[{size}]", f"--dataset.num_episodes={len(seeds)}",
+                   f"--dataset.root={d / f'dextac_{size}ml'}", f"--seed={seeds[0]}", f"--image_hw=[{h},{w}]"]
             if scale.demo_max_frames is not None:
-                cmd += ["--max-frames", str(scale.demo_max_frames)]
+                cmd += [f"--max_frames={scale.demo_max_frames}"]
             st.sh(cmd, d / "log.txt")
 
         def check_demos(d: Path, size=size, n=len(seeds)):
@@ -161,9 +162,8 @@ def build_stages(suite: str, scale_name: str, out: Path) -> list[Stage]:
     ds_cfg = {**common, "inputs": [s.hash for s in demo_stages], "threshold_deg": 0.5}
 
     def run_dataset(d: Path, st: Stage):
-        from lerobot.datasets.aggregate import aggregate_datasets
-
         from lerobot_dextac.datasets.sample_filter import filter_dataset
+        from lerobot_dextac.lerobot_compat import aggregate_datasets  # LeRobot's, arrays kept (see there)
 
         roots = [out / f"demos_{s}ml" / f"dextac_{s}ml" for s in TRAIN_SIZES_ML]
         # concatenate_data=False: LeRobot 0.6.1 packs parquet shards with pandas.concat, which fails on our

@@ -9,7 +9,9 @@ Sections (default: --sim --controller --stereo; --policy adds the policy benchma
   --train-e2e ROOT   lerobot-train end to end (data loading included) on a recorded dataset, stock
                 act vs dextac_act, per DataLoader worker count;
   --eval CKPT   lerobot-eval trials per minute of a trained policy at several batch sizes, sync and
-                async vector envs.
+                async vector envs;
+  --storage     dataset storage: PNG against LeRobot video settings (bytes per demonstration, marker
+                dots in decoded tactile frames, sample decode time, lerobot-train samples/s).
 """
 
 from __future__ import annotations
@@ -37,8 +39,11 @@ def main(argv: list[str] | None = None) -> int:
     from lerobot_dextac.bench.cli_bench import add_cli_bench_arguments
 
     add_cli_bench_arguments(p)
+    from lerobot_dextac.bench.storage_bench import add_storage_bench_arguments
+
+    add_storage_bench_arguments(p)
     args = p.parse_args(argv)
-    if not (args.sim or args.controller or args.stereo or args.policy or args.train_e2e or args.eval):
+    if not (args.sim or args.controller or args.stereo or args.policy or args.train_e2e or args.eval or args.storage):
         args.sim = args.controller = args.stereo = True
     results: dict = {}
     if args.sim:
@@ -67,6 +72,10 @@ def main(argv: list[str] | None = None) -> int:
         from lerobot_dextac.bench.cli_bench import run_eval_bench
 
         results.update(run_eval_bench(args))
+    if args.storage:
+        from lerobot_dextac.bench.storage_bench import run_storage_bench
+
+        results.update(run_storage_bench(args))
     for k, v in results.items():
         print(f"{k:<48} {v:.3f}" if isinstance(v, float) else f"{k:<48} {v}")
     if args.json:

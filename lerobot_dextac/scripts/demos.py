@@ -4,12 +4,15 @@ LeRobotDataset v3 as fast as the simulation runs (no 30 Hz wall-clock wait).
 It drives the very same ``gex_dextac`` robot and ``gex_kinesthetic`` teleoperator that lerobot-record
 uses, in the same order (get_observation -> get_action -> send_action), and builds frames with LeRobot's
 ``build_dataset_frame``, so the columns are those of a lerobot-record dataset plus the three (415, 3)
-marker clouds ``observation.tactile.<finger>_markers_mm``. One dataset per syringe size:
-``<root>/<repo name>`` with repo id ``local/dextac_{size}ml`` by default.
+marker clouds ``observation.tactile.<finger>_markers_mm``. It takes lerobot-record's ``--dataset.*``
+(LeRobot's ``DatasetRecordConfig``: ``repo_id``, ``root``, ``num_episodes``, ``video``, ``rgb_encoder.*``,
+``push_to_hub``, ``private``, ``tags``, ...); ``{size}`` in ``repo_id``/``root``/``single_task`` is the
+syringe size, one dataset per size (defaults: repo id ``local/dextac_{size}ml``, root
+``$HF_LEROBOT_HOME/<repo id>``).
 
-Example: lerobot-dextac-demos --sizes 30 50 60 --episodes 30 --root data/demos
+Example: lerobot-dextac-demos --sizes='[30,50,60]' --dataset.num_episodes=30 --dataset.root='data/demos/dextac_{size}ml'
 
-``--workers N`` splits each size's seeds into N contiguous ranges, records each range in its own
+``--workers=N`` splits each size's seeds into N contiguous ranges, records each range in its own
 process (this command itself, one dataset per range) and merges them in seed order with LeRobot's
 ``aggregate_datasets``. Demonstrations are deterministic per seed, so the merged dataset holds the same
 frames as one process would have written.
@@ -17,8 +20,8 @@ frames as one process would have written.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
+import dataclasses
 import json
 import logging
 import shutil
@@ -28,7 +31,11 @@ import sys
 import threading
 import time
 import uuid
+from dataclasses import dataclass, field
 from pathlib import Path
+
+from lerobot.configs.dataset import DatasetRecordConfig
+from lerobot.configs.video import RGBEncoderConfig
 
 from lerobot_dextac.datasets.schema import (
     BIOTIP_META,
@@ -73,7 +80,8 @@ def task_text(size_ml: int) -> str:
 def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, start: str = "open",
                 image_hw: tuple[int, int] = DEFAULT_IMAGE_HW, seed: int = 0, use_videos: bool = False,
                 resume: bool = False, max_frames: int | None = None, image_writer_threads: int = 0,
-                verbose: bool = False) -> dict:
+                verbose: bool = False, rgb_encoder=None, task: str | None = None, streaming_encoding: bool = False,
+                encoder_threads: int | None = None) -> dict:
     """Record ``episodes`` demonstrations of one syringe size into ``root``. Returns a summary dict.
 
     ``max_frames`` caps each episode (tests); by default an episode ends when the demonstration's outcome
@@ -98,17 +106,20 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
 
     root = Path(root)
     features = dataset_features(image_hw, image_hw, use_videos=use_videos, markers=True)
+    # LeRobot's video writer settings (lerobot-record's --dataset.rgb_encoder.*, streaming_encoding, ...)
+    writer = {"rgb_encoder": rgb_encoder, "streaming_encoding": bool(streaming_encoding and use_videos),
+              "encoder_threads": encoder_threads}
     exists = check_root(root, features)  # raises before anything is written when root holds something else
     if exists and not resume:
         raise FileExistsError(f"dataset root {str(root)!r} already holds a DexTac dataset; pass --resume to append "
                               "to it or choose a new --root")
     if exists:
-        dataset = LeRobotDataset.resume(repo_id, root=root, image_writer_threads=image_writer_threads)
+        dataset = LeRobotDataset.resume(repo_id, root=root, image_writer_threads=image_writer_threads, **writer)
     else:
         if root.is_dir():
             root.rmdir()  # empty folder: LeRobot's create wants to make it itself
         dataset = LeRobotDataset.create(repo_id, FPS, features, root=root, robot_type="gex_dextac",
-                                        use_videos=use_videos, image_writer_threads=image_writer_threads)
+                                        use_videos=use_videos, image_writer_threads=image_writer_threads, **writer)
     first = dataset.meta.total_episodes
     world_id = f"demos-{uuid.uuid4().hex[:8]}"  # private world: never shared with another robot in-process
     robot = GexDextac(GexDextacConfig(world_id=world_id, syringe_ml=size_ml, seed=seed + first, start=start,
@@ -116,7 +127,7 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
                                       log_markers=False))  # the clouds go straight into the dataset here
     teleop = GexKinesthetic(GexKinestheticConfig(world_id=world_id))
     log = read_episode_log(root)
-    task = task_text(size_ml)
+    task = task or task_text(size_ml)
     t0 = time.perf_counter()
     frames_total = 0
     try:
@@ -152,7 +163,8 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
                 # Close the episode's files (parquet footers, metadata) and reopen: a crash from here on
                 # (kill -9, power cut) cannot take this episode with it. Costs about 0.1 s per episode.
                 dataset.finalize()
-                dataset = LeRobotDataset.resume(repo_id, root=root, image_writer_threads=image_writer_threads)
+                dataset = LeRobotDataset.resume(repo_id, root=root, image_writer_threads=image_writer_threads,
+                                                **writer)
                 frames_total += n
                 entry = {"episode_index": first + k, "syringe_ml": size_ml, "seed": backend.seed, "start": start,
                          "frames": n, **{key: outcome[key] for key in ("outcome", "reason", "plunger_fraction",
@@ -181,11 +193,14 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
 
 def record_size_in_parallel(size_ml: int, episodes: int, root: str | Path, repo_id: str, workers: int,
                             start: str = "open", image_hw: tuple[int, int] = DEFAULT_IMAGE_HW, seed: int = 0,
-                            use_videos: bool = False, max_frames: int | None = None) -> dict:
+                            use_videos: bool = False, max_frames: int | None = None, rgb_encoder=None,
+                            task: str | None = None, streaming_encoding: bool = False,
+                            encoder_threads: int | None = None) -> dict:
     """:func:`record_size` over ``workers`` processes, each on its own contiguous seed range, then one
     dataset at ``root``: LeRobot's ``aggregate_datasets`` of the parts, the sidecar log concatenated in
     seed order (episode indices shifted), the BioTip sidecar (the same in every part) copied."""
-    from lerobot.datasets.aggregate import aggregate_datasets
+    import draccus
+    from lerobot_dextac.lerobot_compat import aggregate_datasets  # LeRobot's, arrays kept (see there)
 
     from lerobot_dextac.datasets.card import write_card
 
@@ -196,17 +211,25 @@ def record_size_in_parallel(size_ml: int, episodes: int, root: str | Path, repo_
     parts_dir = root.parent / f".{root.name}.parts"
     if parts_dir.exists():
         raise FileExistsError(f"{parts_dir} holds the parts of an earlier parallel run: merge or remove it first")
+    parts_dir.mkdir(parents=True)
     counts = [episodes // workers + (i < episodes % workers) for i in range(workers)]
     t0 = time.perf_counter()
     procs, part_roots, first = [], [], seed
     for i, n in enumerate(c for c in counts if c):
         part = parts_dir / f"part{i}"
-        cmd = [sys.executable, "-m", "lerobot_dextac.scripts.demos", "--sizes", str(size_ml), "--episodes", str(n),
-               "--seed", str(first), "--root", str(part), "--repo-id", repo_id, "--start", start,
-               "--image-hw", str(image_hw[0]), str(image_hw[1]),
-               *(["--video"] if use_videos else []), *(["--max-frames", str(max_frames)] if max_frames else [])]
+        part_cfg = DemosConfig(
+            dataset=DemosDatasetConfig(repo_id=repo_id, root=str(part), num_episodes=n, video=use_videos,
+                                       single_task=task or "", streaming_encoding=streaming_encoding,
+                                       encoder_threads=encoder_threads,
+                                       rgb_encoder=DemosVideoEncoderConfig(**dataclasses.asdict(rgb_encoder))
+                                       if rgb_encoder is not None else DemosVideoEncoderConfig()),
+            sizes=[size_ml], start=start, image_hw=tuple(image_hw), seed=first, max_frames=max_frames)
+        cfg_path = parts_dir / f"part{i}.yaml"
+        with open(cfg_path, "w") as fh:
+            draccus.dump(part_cfg, fh)
+        cmd = [sys.executable, "-m", "lerobot_dextac.scripts.demos", f"--config_path={cfg_path}"]
         procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL))
-        part_roots.append(part / repo_id.split("/")[-1])
+        part_roots.append(part)
         first += n
     try:
         codes = [p.wait() for p in procs]
@@ -241,53 +264,125 @@ def record_size_in_parallel(size_ml: int, episodes: int, root: str | Path, repo_
             "outcomes": {o: sum(e["outcome"] == o for e in log) for o in ("success", "partial", "failure")}}
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="lerobot-dextac-demos", description=__doc__.split("\n\n")[0])
-    p.add_argument("--sizes", type=int, nargs="+", default=[30], help=f"syringe sizes in mL, from {list(SIZES)}")
-    p.add_argument("--episodes", type=int, default=30, help="episodes per size")
-    p.add_argument("--root", required=True, help="folder; one dataset per size is written in <root>/<repo name>")
-    p.add_argument("--repo-id", default="local/dextac_{size}ml", help="repo id template; {size} = syringe mL")
-    p.add_argument("--start", choices=("open", "grasped"), default="open", help="Experiment A (open) or B (grasped)")
-    p.add_argument("--image-hw", type=int, nargs=2, metavar=("H", "W"), default=list(DEFAULT_IMAGE_HW),
-                   help="height and width of every camera image, pixels")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode k uses seed + k)")
-    p.add_argument("--video", action="store_true",
-                   help="store images as AV1 videos (LeRobot's default) instead of PNG images in the parquet files")
-    p.add_argument("--resume", action="store_true", help="append to existing datasets of the same schema")
-    p.add_argument("--max-frames", type=int, default=None, help="cap on frames per episode (quick tests)")
-    p.add_argument("--workers", type=int, default=1,
-                   help="processes per size, each on its own seed range, merged in seed order (one per core)")
-    return p
+@dataclass
+class DemosVideoEncoderConfig(RGBEncoderConfig):
+    """LeRobot's AV1 encoder settings with a keyframe every 10 frames (LeRobot's default GOP is 2): 0.36x the
+    bytes of PNG with the marker dots kept (``lerobot-dextac-bench --storage``, docs/recording.md). A class
+    default, not a default_factory: draccus rebuilds a nested config from its class when one key is set."""
+
+    g: int | None = 10
+
+
+@dataclass
+class DemosDatasetConfig(DatasetRecordConfig):
+    """LeRobot's ``--dataset.*`` of lerobot-record, with the demos' defaults. ``{size}`` in ``repo_id``,
+    ``root`` and ``single_task`` is the syringe size in mL (one dataset per size)."""
+
+    repo_id: str = "local/dextac_{size}ml"
+    # "" = "Grasp the {size} mL syringe and push its plunger to the stop"
+    single_task: str = ""
+    # The dataset folder (as lerobot-record's); None: $HF_LEROBOT_HOME/<repo_id>.
+    root: str | Path | None = None
+    num_episodes: int = 30
+    # Cap on each demonstration (it ends earlier once its outcome is decided).
+    episode_time_s: int | float = 15
+    reset_time_s: int | float = 0  # the simulated hand resets at once
+    video: bool = True  # as lerobot-record; false: PNG images inside the parquet files (lossless, ~3x larger)
+    rgb_encoder: DemosVideoEncoderConfig = field(default_factory=DemosVideoEncoderConfig)  # AV1, crf 30, GOP 10
+    push_to_hub: bool = False
+    num_image_writer_threads_per_camera: int = 0  # in the record loop's thread: no faster with threads on 2 cores
+
+
+@dataclass
+class DemosConfig:
+    dataset: DemosDatasetConfig = field(default_factory=DemosDatasetConfig)
+    sizes: list[int] = field(default_factory=lambda: [30])  # syringe sizes in mL, one dataset each
+    start: str = "open"  # "open" (Experiment A) or "grasped" (Experiment B)
+    image_hw: tuple[int, int] = DEFAULT_IMAGE_HW  # (height, width) of every camera image, px
+    seed: int = 0  # seed of the first demonstration (demonstration k uses seed + k)
+    resume: bool = False  # append to existing datasets of the same schema
+    max_frames: int | None = None  # cap on frames per demonstration (quick tests)
+    workers: int = 1  # processes per size, each on its own seed range, merged in seed order (one per core)
+
+    def validate(self) -> None:
+        d = self.dataset
+        bad = [s for s in self.sizes if s not in SIZES]
+        if bad or not self.sizes:
+            raise ValueError(f"unknown syringe size(s) {bad or self.sizes} mL; allowed: {list(SIZES)}")
+        if self.start not in ("open", "grasped"):
+            raise ValueError(f"start must be 'open' or 'grasped', got {self.start!r}")
+        if d.num_episodes < 1:
+            raise ValueError(f"--dataset.num_episodes must be >= 1, got {d.num_episodes}")
+        if d.fps != FPS:
+            raise ValueError(f"--dataset.fps must be {FPS} (one simulated control step per frame), got {d.fps}")
+        if not d.episode_time_s > 0:
+            raise ValueError(f"--dataset.episode_time_s must be > 0, got {d.episode_time_s}")
+        if self.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {self.workers}")
+        if self.workers > 1 and self.resume:
+            raise ValueError("--workers writes new datasets; --resume appends in one process")
+        if len(self.sizes) > 1:
+            for name in ("repo_id", "root"):
+                value = getattr(d, name)
+                if value is not None and "{size}" not in str(value):
+                    raise ValueError(f"--dataset.{name} must contain {{size}} when several --sizes are given, "
+                                     f"got {value!r}")
+
+    def target(self, size: int) -> tuple[str, Path, str]:
+        """(repo_id, root, task) of one size."""
+        from lerobot.utils.constants import HF_LEROBOT_HOME
+
+        d = self.dataset
+        repo_id = d.repo_id.format(size=size)
+        root = Path(str(d.root).format(size=size)) if d.root is not None else HF_LEROBOT_HOME / repo_id
+        return repo_id, root, d.single_task.format(size=size) if d.single_task else task_text(size)
+
+    def max_frames_per_demo(self) -> int:
+        cap = int(round(self.dataset.episode_time_s * FPS))
+        return min(cap, self.max_frames) if self.max_frames else cap
+
+
+def parse_config(argv: list[str] | None) -> DemosConfig:
+    """draccus, as LeRobot's CLIs: ``--dataset.root=...``, nested keys, ``--config_path=file.yaml``."""
+    import draccus
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    config_path = None
+    for a in list(args):
+        if a.startswith("--config_path="):
+            config_path = a.split("=", 1)[1]
+            args.remove(a)
+    cfg = draccus.parse(DemosConfig, config_path=config_path, args=args)
+    cfg.validate()
+    return cfg
 
 
 def main(argv: list[str] | None = None) -> int:
     from lerobot.utils.utils import init_logging
 
-    args = build_parser().parse_args(argv)
     init_logging()
-    bad = [s for s in args.sizes if s not in SIZES]
-    if bad:
-        raise SystemExit(f"lerobot-dextac-demos: unknown syringe size(s) {bad} mL; allowed: {list(SIZES)}")
-    if args.episodes < 1:
-        raise SystemExit(f"lerobot-dextac-demos: --episodes must be >= 1, got {args.episodes}")
-    if args.workers < 1:
-        raise SystemExit(f"lerobot-dextac-demos: --workers must be >= 1, got {args.workers}")
-    if args.workers > 1 and args.resume:
-        raise SystemExit("lerobot-dextac-demos: --workers writes new datasets; --resume appends in one process")
-    if "{size}" not in args.repo_id and len(args.sizes) > 1:
-        raise SystemExit("lerobot-dextac-demos: --repo-id must contain {size} when several --sizes are given")
+    try:
+        cfg = parse_config(argv)
+    except ValueError as err:
+        raise SystemExit(f"lerobot-dextac-demos: {err}") from None
+    d = cfg.dataset
     summaries = []
-    for size in args.sizes:
-        repo_id = args.repo_id.format(size=size)
-        root = Path(args.root) / repo_id.split("/")[-1]
-        if args.workers > 1 and args.episodes > 1:
-            summaries.append(record_size_in_parallel(
-                size, args.episodes, root, repo_id, min(args.workers, args.episodes), start=args.start,
-                image_hw=tuple(args.image_hw), seed=args.seed, use_videos=args.video, max_frames=args.max_frames))
+    for size in cfg.sizes:
+        repo_id, root, task = cfg.target(size)
+        common = dict(start=cfg.start, image_hw=tuple(cfg.image_hw), seed=cfg.seed, use_videos=d.video,
+                      max_frames=cfg.max_frames_per_demo(), rgb_encoder=d.rgb_encoder, task=task,
+                      streaming_encoding=d.streaming_encoding, encoder_threads=d.encoder_threads)
+        if cfg.workers > 1 and d.num_episodes > 1:
+            summaries.append(record_size_in_parallel(size, d.num_episodes, root, repo_id,
+                                                     min(cfg.workers, d.num_episodes), **common))
         else:
-            summaries.append(record_size(size, args.episodes, root, repo_id, start=args.start,
-                                         image_hw=tuple(args.image_hw), seed=args.seed, use_videos=args.video,
-                                         resume=args.resume, max_frames=args.max_frames, verbose=True))
+            summaries.append(record_size(size, d.num_episodes, root, repo_id, resume=cfg.resume, verbose=True,
+                                         **common))
+        if d.push_to_hub:
+            from lerobot_dextac.datasets.card import push_dataset
+
+            push_dataset(root, repo_id, tags=d.tags, private=d.private, episodes=read_episode_log(root))
+            summaries[-1]["pushed_to_hub"] = repo_id
         print(json.dumps(summaries[-1]), flush=True)
     return 0
 

@@ -3,7 +3,7 @@
 Keeps every completed episode (of ``lerobot-dextac-demos`` or of stock ``lerobot-record``, whose killed
 session leaves a data file without its footer and no episode metadata), moves every file it replaces
 or drops into ``ROOT/.repair/`` (nothing is deleted), rewrites the totals and stats, and reports what
-it rebuilt and dropped. Then ``lerobot-record --resume=true`` or ``lerobot-dextac-demos --resume``
+it rebuilt and dropped. Then ``lerobot-record --resume=true`` or ``lerobot-dextac-demos --resume=true``
 continues the dataset. See :mod:`lerobot_dextac.datasets.repair`.
 """
 

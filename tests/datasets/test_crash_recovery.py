@@ -15,8 +15,8 @@ import pytest
 from lerobot_dextac.datasets.schema import EPISODES_META
 
 REPO = "local/dextac_30ml"
-DEMOS = [sys.executable, "-m", "lerobot_dextac.scripts.demos", "--sizes", "30", "--image-hw", "48", "64",
-         "--max-frames", "20", "--seed", "5", "--start", "grasped"]
+DEMOS = [sys.executable, "-m", "lerobot_dextac.scripts.demos", "--sizes=[30]", "--image_hw=[48,64]",
+         "--max_frames=20", "--seed=5", "--start=grasped", "--dataset.video=false"]
 ENV = {**os.environ, "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1"}
 
 
@@ -46,7 +46,7 @@ def _resume_to(root, total: int) -> None:
 
     have = LeRobotDataset(REPO, root=root).meta.total_episodes
     if have < total:
-        run = subprocess.run([*DEMOS, "--episodes", str(total - have), "--root", str(root.parent), "--resume"],
+        run = subprocess.run([*DEMOS, f"--dataset.num_episodes={total - have}", f"--dataset.root={root}", "--resume=true"],
                              capture_output=True, text=True, timeout=600, env=ENV)
         assert run.returncode == 0, run.stderr[-3000:]
     ds = LeRobotDataset(REPO, root=root)
@@ -60,7 +60,7 @@ def _resume_to(root, total: int) -> None:
 def test_kill_9_while_recording_keeps_completed_episodes(tmp_path, after_episodes, delay_s):
     rng = np.random.default_rng(after_episodes * 100 + int(delay_s * 100))
     root = tmp_path / "data" / "dextac_30ml"
-    proc = subprocess.Popen([*DEMOS, "--episodes", "4", "--root", str(root.parent)], env=ENV,
+    proc = subprocess.Popen([*DEMOS, "--dataset.num_episodes=4", f"--dataset.root={root}"], env=ENV,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     t0 = time.time()
     while _logged(root) < after_episodes and proc.poll() is None and time.time() - t0 < 900:  # a loaded machine is slow to start
@@ -93,7 +93,7 @@ def test_crash_while_saving_an_episode_is_repaired(tmp_path):
         "    return orig(self)\n"
         "dataset_writer.DatasetWriter.finalize = crash\n"
         "from lerobot_dextac.scripts.demos import main\n"
-        f"sys.exit(main({DEMOS[3:] + ['--episodes', '3', '--root', str(root.parent)]!r}))\n"
+        f"sys.exit(main({DEMOS[3:] + ['--dataset.num_episodes=3', f'--dataset.root={root}']!r}))\n"
     )
     run = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, timeout=600, env=ENV)
     assert run.returncode == 9, run.stderr[-3000:]

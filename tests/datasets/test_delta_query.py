@@ -11,8 +11,8 @@ def image_dataset(tmp_path_factory):
     from lerobot_dextac.scripts import demos
 
     root = tmp_path_factory.mktemp("dq")
-    assert demos.main(["--sizes", "30", "--episodes", "1", "--root", str(root), "--image-hw", "48", "64",
-                       "--max-frames", "60"]) == 0
+    assert demos.main(["--sizes=[30]", "--dataset.num_episodes=1", f"--dataset.root={root / 'dextac_30ml'}",
+                       "--image_hw=[48,64]", "--max_frames=60", "--dataset.video=false"]) == 0
     return root / "dextac_30ml"
 
 

@@ -9,8 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-DEMOS = [sys.executable, "-m", "lerobot_dextac.scripts.demos", "--sizes", "30", "--episodes", "3", "--seed", "5",
-         "--image-hw", "48", "64", "--max-frames", "20", "--start", "grasped"]
+DEMOS = [sys.executable, "-m", "lerobot_dextac.scripts.demos", "--sizes=[30]", "--dataset.num_episodes=3", "--seed=5",
+         "--image_hw=[48,64]", "--max_frames=20", "--start=grasped",
+         "--dataset.video=false"]  # PNG: frames compared bit for bit
 ENV = {**os.environ, "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1"}
 
 
@@ -20,8 +21,8 @@ def test_two_workers_write_what_one_process_writes(tmp_path):
 
     from lerobot_dextac.datasets import integrity
 
-    for name, extra in (("one", []), ("two", ["--workers", "2"])):
-        run = subprocess.run([*DEMOS, "--root", str(tmp_path / name), *extra], capture_output=True, text=True,
+    for name, extra in (("one", []), ("two", ["--workers=2"])):
+        run = subprocess.run([*DEMOS, f"--dataset.root={tmp_path / name / 'dextac_30ml'}", *extra], capture_output=True, text=True,
                              env=ENV, timeout=600)
         assert run.returncode == 0, run.stderr[-3000:]
     roots = [tmp_path / name / "dextac_30ml" for name in ("one", "two")]
@@ -51,4 +52,4 @@ def test_workers_with_resume_is_refused(tmp_path):
     from lerobot_dextac.scripts.demos import main
 
     with pytest.raises(SystemExit, match="--resume appends in one process"):
-        main(["--sizes", "30", "--episodes", "2", "--root", str(tmp_path), "--workers", "2", "--resume"])
+        main(["--sizes=[30]", "--dataset.num_episodes=2", f"--dataset.root={tmp_path}", "--workers=2", "--resume=true"])

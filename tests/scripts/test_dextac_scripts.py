@@ -28,8 +28,8 @@ def cli_demos(tmp_path_factory):
     from lerobot_dextac.scripts import demos
 
     root = tmp_path_factory.mktemp("cli")
-    assert demos.main(["--sizes", "20", "60", "--episodes", "1", "--root", str(root), "--image-hw", *map(str, HW),
-                       "--start", "grasped", "--max-frames", "12"]) == 0
+    assert demos.main(["--sizes=[20,60]", "--dataset.num_episodes=1", f"--dataset.root={root}/dextac_{{size}}ml",
+                       f"--image_hw=[{HW[0]},{HW[1]}]", "--start=grasped", "--max_frames=12"]) == 0
     return root
 
 
@@ -48,15 +48,15 @@ def test_demos_cli_rejects_bad_sizes(tmp_path):
     from lerobot_dextac.scripts import demos
 
     with pytest.raises(SystemExit, match="allowed"):
-        demos.main(["--sizes", "25", "--root", str(tmp_path)])
+        demos.main(["--sizes=[25]", f"--dataset.root={tmp_path}"])
     assert not any(tmp_path.iterdir())
 
 
 def test_filter_cli(cli_demos, tmp_path, capsys):
     from lerobot_dextac.scripts import filter_dataset
 
-    assert filter_dataset.main(["--src", str(cli_demos / "dextac_20ml"), "--dst", str(tmp_path / "f"),
-                                "--threshold-deg", "0"]) == 0
+    assert filter_dataset.main([f"--src.root={cli_demos / 'dextac_20ml'}", f"--dataset.root={tmp_path / 'f'}",
+                                "--threshold_deg=0"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["kept_frames"] == out["src_frames"] == 12
 

@@ -131,6 +131,10 @@ class DextacActConfig(ACTConfig):
     fast_inference: bool = True
     inference_dtype: str = "bfloat16"
     compile_inference: bool = True
+    # Column-first action-chunk queries in LeRobot's dataset reader (lerobot_compat.install_fast_chunk_queries):
+    # LeRobot's query formats the whole rows of a 100-frame chunk, marker clouds (and PNG images) included:
+    # 5x slower training on a DexTac video dataset, 37 s per batch with PNG. false: LeRobot's reader.
+    fast_chunk_queries: bool = True
 
     def __post_init__(self):
         super().__post_init__()

@@ -318,10 +318,10 @@ class DextacActPolicy(ACTPolicy):
     name = "dextac_act"
 
     def __init__(self, config: DextacActConfig, dataset_meta=None, **kwargs):
-        # Action chunks of image datasets otherwise decode every image of all chunk frames (see module).
         from lerobot_dextac.lerobot_compat import install_fast_chunk_queries, replace_action_stats
 
-        install_fast_chunk_queries()
+        if config.fast_chunk_queries:  # action chunks without formatting whole rows (see lerobot_compat)
+            install_fast_chunk_queries()
         PreTrainedPolicy.__init__(self, config)
         config.validate_features()
         if dataset_meta is not None and getattr(dataset_meta, "stats", None) is not None:

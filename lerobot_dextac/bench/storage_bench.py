@@ -1,0 +1,155 @@
+"""``lerobot-dextac-bench --storage``: dataset storage, PNG in parquet against LeRobot video settings.
+
+The same demonstrations (deterministic per seed) are recorded once with PNG images and once per video
+setting (LeRobot 0.6.1's ``convert_image_to_video_dataset`` fails on the (415, 3) marker columns: its
+pandas round trip cannot write 2-D array features). Per setting:
+bytes per demonstration (total and per part), whether the tactile marker dots survive the codec
+(:func:`lerobot_dextac.tactile.stereo.detect_markers` on each decoded tactile frame against the same
+frame from PNG: recall within 0.5 px, dots found that PNG has not, centre shift), the time
+``LeRobotDataset`` takes to return one training sample (all seven images decoded), and lerobot-train
+samples/s of ``dextac_act`` end to end (and once more on the demos' default storage with LeRobot's own
+chunk queries, ``--policy.fast_chunk_queries=false``), all against the PNG baseline of the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+# name -> RGBEncoderConfig keyword arguments. "lerobot_default" is LeRobot 0.6.1's (AV1, crf 30, GOP 2).
+SETTINGS: dict[str, dict] = {
+    "lerobot_default": {},
+    "av1_crf30_g10": {"g": 10},  # lerobot-dextac-demos' default
+    "av1_crf38_g10": {"crf": 38, "g": 10},
+    "h264_crf20_g10": {"vcodec": "h264", "crf": 20, "g": 10, "preset": "veryfast"},
+}
+MATCH_PX = 0.5
+
+
+def add_storage_bench_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("--storage (PNG vs video datasets)")
+    g.add_argument("--storage", action="store_true", help="dataset bytes, marker readability and training speed")
+    g.add_argument("--storage-demos", type=int, default=3, help="demonstrations recorded (30 mL, open start)")
+    g.add_argument("--storage-first-seed", type=int, default=1000, help="seed of the first (figures: >= 1000)")
+    g.add_argument("--storage-settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
+    g.add_argument("--storage-train-steps", type=int, default=10, help="lerobot-train steps per setting (0: skip)")
+    g.add_argument("--storage-keep", default=None, help="keep the datasets in this folder")
+
+
+def _bytes(root: Path) -> dict[str, int]:
+    parts = {p.name: sum(f.stat().st_size for f in p.rglob("*") if f.is_file()) for p in root.iterdir() if p.is_dir()}
+    parts["total"] = sum(f.stat().st_size for f in root.rglob("*") if f.is_file())
+    return parts
+
+
+def _uint8(chw) -> np.ndarray:
+    return (chw.numpy().transpose(1, 2, 0) * 255.0).round().clip(0, 255).astype(np.uint8)
+
+
+def _readability(png_ds, vid_ds, rows: list[int]) -> dict[str, float]:
+    """Marker dots found in the decoded tactile frames, against the PNG frames."""
+    from lerobot_dextac.features import TACTILE_CAMERAS
+    from lerobot_dextac.tactile.stereo import detect_markers
+
+    ref_n = found = extra = 0
+    shifts = []
+    for r in rows:
+        a, b = png_ds[r], vid_ds[r]
+        for cam in TACTILE_CAMERAS:
+            key = f"observation.images.{cam}"
+            p, v = detect_markers(_uint8(a[key])), detect_markers(_uint8(b[key]))
+            ref_n += len(p)
+            if len(p) == 0 or len(v) == 0:
+                extra += len(v)
+                continue
+            dist = np.linalg.norm(p[:, None, :] - v[None, :, :], axis=-1)  # (png dots, decoded dots) px
+            d = dist.min(axis=1)
+            found += int((d <= MATCH_PX).sum())
+            shifts.extend(d[d <= MATCH_PX].tolist())
+            extra += int((dist.min(axis=0) > MATCH_PX).sum())
+    return {"markers_per_image_png": ref_n / max(1, len(rows) * len(TACTILE_CAMERAS)),
+            "marker_recall": found / max(1, ref_n), "markers_extra_fraction": extra / max(1, ref_n),
+            "marker_shift_px_median": float(np.median(shifts)) if shifts else float("nan")}
+
+
+def _sample_ms(ds, rows: list[int]) -> float:
+    ds[rows[0]]  # open the decoders
+    t = []
+    for r in rows:
+        t0 = time.perf_counter()
+        ds[r]
+        t.append(time.perf_counter() - t0)
+    return 1000.0 * statistics.median(t)
+
+
+def run_storage_bench(args) -> dict:
+    from lerobot.configs.video import RGBEncoderConfig
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_dextac.bench.cli_bench import _train_once
+    from lerobot_dextac.scripts.demos import record_size
+
+    keep = Path(args.storage_keep) if args.storage_keep else None
+    tmp = Path(tempfile.mkdtemp(prefix="dextac_storage_"))
+    base = keep or tmp
+    out: dict = {"storage.setup": f"{args.storage_demos} demos, 30 mL, open start, seeds {args.storage_first_seed}+, "
+                 "96x128 images, 7 cameras"}
+    try:
+        png_root = base / "png"
+        if not png_root.exists():
+            t0 = time.perf_counter()
+            record_size(30, args.storage_demos, png_root, "local/png", seed=args.storage_first_seed, use_videos=False)
+            out["storage.png.record_s"] = time.perf_counter() - t0
+        png = LeRobotDataset("local/png", root=png_root)
+        n_demos = png.meta.total_episodes
+        rng = np.random.default_rng(0)
+        rows = sorted(rng.choice(png.meta.total_frames, size=min(40, png.meta.total_frames), replace=False).tolist())
+        for k, v in _bytes(png_root).items():
+            out[f"storage.png.bytes_per_demo.{k}"] = v / n_demos
+        out["storage.png.frames_per_demo"] = png.meta.total_frames / n_demos
+        out["storage.png.sample_ms"] = _sample_ms(png, rows)
+        roots = {"png": png_root}
+        for name in args.storage_settings:
+            root = base / name
+            if not root.exists():  # demonstrations are deterministic per seed: the same frames as png
+                t0 = time.perf_counter()
+                record_size(30, args.storage_demos, root, f"local/{name}", seed=args.storage_first_seed, use_videos=True,
+                            rgb_encoder=RGBEncoderConfig(**SETTINGS[name]))
+                out[f"storage.{name}.record_s"] = time.perf_counter() - t0
+            vid = LeRobotDataset(f"local/{name}", root=root)
+            sizes = _bytes(root)
+            for k, v in sizes.items():
+                out[f"storage.{name}.bytes_per_demo.{k}"] = v / n_demos
+            out[f"storage.{name}.size_vs_png"] = sizes["total"] / _bytes(png_root)["total"]
+            for k, v in _readability(png, vid, rows[::2]).items():
+                out[f"storage.{name}.{k}"] = v
+            out[f"storage.{name}.sample_ms"] = _sample_ms(vid, rows)
+            roots[name] = root
+        if args.storage_train_steps:
+            for name, root in roots.items():
+                ns = argparse.Namespace(train_repo_id=f"local/{name}", train_e2e=str(root), train_batch_size=8,
+                                        train_steps=args.storage_train_steps)
+                r = _train_once("dextac_act", ns, 0, tmp / f"train_{name}")
+                out[f"storage.{name}.train_samples_per_s"] = r["samples_per_s"]
+                out[f"storage.{name}.train_data_s"] = r["data_s"]
+            # LeRobot's own reader on the demos' default storage: what the column-first queries save.
+            ns = argparse.Namespace(train_repo_id="local/stock", train_e2e=str(roots.get("av1_crf30_g10", root)),
+                                    train_batch_size=8, train_steps=args.storage_train_steps)
+            r = _train_once("dextac_act", ns, 0, tmp / "train_stock", ("--policy.fast_chunk_queries=false",))
+            out["storage.stock_reader.train_samples_per_s"] = r["samples_per_s"]
+            out["storage.stock_reader.train_data_s"] = r["data_s"]
+            for name in [*roots, "stock_reader"]:
+                if name != "png":
+                    out[f"storage.{name}.train_vs_png"] = (out[f"storage.{name}.train_samples_per_s"]
+                                                           / out["storage.png.train_samples_per_s"])
+        out["storage.load_avg_1min_after"] = os.getloadavg()[0]
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out

@@ -11,6 +11,7 @@ each function checks the layout it was written for and falls back (or says so) w
 | :func:`replace_action_stats`: writes ``dataset_meta.stats["action"]`` from the policy constructor | lerobot-train normalises the action with the dataset's absolute-joint stats; ``dextac_act`` predicts [Δq, F, CoP] and needs their stats on every path (train, fine-tune, eval) | let a policy declare the stats of its targets (a ``PreTrainedPolicy.target_stats(dataset_meta)`` hook used by ``make_pre_post_processors``) |
 | :func:`set_port_baudrate`, :func:`release_port_lock`: ``port_handler.baudrate`` and ``is_using`` of the Dynamixel SDK | the SDK opens the port at the handler's stored rate, and a transfer that raised leaves its lock set, so a torque-off after a failure would be refused | a ``baudrate`` argument to ``DynamixelMotorsBus.connect`` and a lock reset on error in ``MotorsBus`` |
 | :func:`aggregate_datasets`: LeRobot's ``aggregate_datasets`` with ``aggregate_data`` told the data holds images | for a dataset without PNG images (video, the demos' default) LeRobot copies the data files through pandas, which cannot write the (415, 3) marker-cloud arrays (``ArrowTypeError``); its image path reads and writes them through ``datasets`` with the features schema. (``convert_image_to_video_dataset`` has the same pandas round trip) | use the ``datasets`` read/write with ``hf_features`` for every dataset in ``aggregate_data`` (and in ``dataset_tools._copy_data_without_images``) |
+| :func:`add_views_to_live_display`: reads ``log_rerun_data.blueprint`` | ``--display_data`` lays out the images and scalars it logs and nothing else; the robot's 3-D marker clouds need their views added to that layout | a hook for a robot to contribute rerun views (or ``log_rerun_data`` accepting extra views) |
 | ``GexDextac.cameras = {}`` (public, listed for completeness) | lerobot-record sizes its image-writer threads by ``len(robot.cameras)``; the hand's images come from the backend, and on 2 cores writer threads were no faster | a ``--dataset.num_image_writer_threads_per_camera``-independent total, or a robot-declared image count |
 """
 
@@ -139,6 +140,21 @@ def listen_for_episode_announcements(callback: Callable[[int], None]) -> None:
 
 def stop_listening_for_episode_announcements() -> None:
     logging.getLogger().removeHandler(_LISTENER)
+
+
+def add_views_to_live_display(views: list) -> bool:
+    """Put ``views`` beside the layout ``lerobot-record --display_data`` sends (LeRobot keeps it on
+    ``log_rerun_data.blueprint`` once the first frame is logged). False until that layout exists."""
+    import rerun.blueprint as rrb
+    from lerobot.utils import rerun_visualization
+
+    theirs = getattr(rerun_visualization.log_rerun_data, "blueprint", None)
+    if theirs is None:
+        return False
+    import rerun as rr
+
+    rr.send_blueprint(rrb.Blueprint(rrb.Horizontal(theirs.root_container, rrb.Grid(*views))))
+    return True
 
 
 # ---- policies ------------------------------------------------------------------------------------

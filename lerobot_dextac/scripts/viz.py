@@ -1,119 +1,146 @@
-"""``lerobot-dextac-viz``: one episode of a DexTac dataset in rerun, with what lerobot-dataset-viz cannot
-show: per fingertip the 3-D marker cloud coloured by displacement magnitude, the centre of pressure,
-and the force over time, beside the fixed RGB and the six tactile images.
+"""``lerobot-dextac-viz``: one episode of a DexTac dataset in rerun, on LeRobot's own dataset viewer.
 
-    lerobot-dextac-viz --root DIR --episode K               # opens the rerun viewer
-    lerobot-dextac-viz --root DIR --episode K --save out.rrd  # headless: write a recording file
+LeRobot's ``lerobot-dataset-viz`` logic (``visualize_dataset``: the seven cameras, ``action`` and ``state``
+with their names, its blueprint) logs the episode; this adds what it cannot show, on the same timelines
+(``frame_index``, ``timestamp``): per fingertip the 3-D marker cloud coloured by displacement magnitude
+and the centre of pressure (``tactile/<finger>/markers``, ``tactile/<finger>/cop``), and force and CoP over
+time (``force/<finger>`` N, ``cop/<finger>/x|y`` mm), with a blueprint that puts them beside LeRobot's views.
 
-Entity layout: ``<finger>/markers`` (Points3D, mm, sensor frame), ``<finger>/cop`` (Points3D on the dome
-apex plane), ``force/<finger>`` (Scalars, N), ``cop/<finger>/x|y`` (Scalars, mm), ``joints/<name>`` (rad),
-``images/<camera>``. Timeline ``frame`` (frame_index) and ``time`` (s).
+    lerobot-dextac-viz --root DIR --episode K                 # opens the rerun viewer (needs a display)
+    lerobot-dextac-viz --root DIR --episode K --save out.rrd  # headless: a recording file
+    lerobot-dextac-viz --root DIR --episode K --web           # a remote machine: open http://HOST:9090
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from lerobot_dextac.features import CAMERAS, FINGERS, JOINT_KEYS, marker_cloud_key, marker_valid_key
+from lerobot_dextac.features import FINGERS, marker_cloud_key, marker_valid_key
+from lerobot_dextac.tactile.rerun_log import displacement_colors, log_fingertip  # noqa: F401 (re-exported)
 
-DISP_FULL_SCALE_MM = 1.0  # displacement shown fully red
-
-
-def displacement_colors(disp_mm: np.ndarray, full_scale_mm: float = DISP_FULL_SCALE_MM) -> np.ndarray:
-    """(N,) displacement magnitudes (mm) -> (N, 3) uint8 colours, blue (0) to red (>= full scale);
-    lost markers (NaN) grey."""
-    s = np.clip(np.nan_to_num(disp_mm, nan=0.0) / full_scale_mm, 0.0, 1.0)
-    rgb = np.stack([255 * s, 60 + 80 * (1 - np.abs(2 * s - 1)), 255 * (1 - s)], axis=1).astype(np.uint8)
-    rgb[~np.isfinite(disp_mm)] = (128, 128, 128)
-    return rgb
+TACTILE = "tactile"
 
 
-def _hwc(img) -> np.ndarray:
-    a = img.numpy() if hasattr(img, "numpy") else np.asarray(img)
-    if a.ndim == 3 and a.shape[0] in (1, 3):
-        a = a.transpose(1, 2, 0)
-    if a.dtype != np.uint8:
-        a = np.clip(np.rint(a * 255), 0, 255).astype(np.uint8)
-    return a
+def _blueprint(ds, has_markers: bool):
+    """LeRobot's dataset blueprint, and beside it the fingertips and their force and CoP series."""
+    import rerun.blueprint as rrb
+    from lerobot.scripts.lerobot_dataset_viz import build_blueprint_from_dataset
+
+    ours = [rrb.Spatial3DView(origin=f"{TACTILE}/{f}", name=f"{f} markers") for f in FINGERS] if has_markers else []
+    ours += [rrb.TimeSeriesView(origin="force", name="force (N)"), rrb.TimeSeriesView(origin="cop", name="CoP (mm)")]
+    return rrb.Blueprint(rrb.Horizontal(build_blueprint_from_dataset(ds).root_container, rrb.Grid(*ours)))
 
 
 def log_episode(root: str | Path, episode: int, repo_id: str = "local/dextac", save: str | None = None,
-                spawn: bool = False, every: int = 1) -> dict:
-    """Log one episode to rerun (to ``save`` if given). Returns counts of what was logged."""
+                every: int = 1) -> dict:
+    """Write one episode to an .rrd (``save``, or a temporary file whose path is returned)."""
     import rerun as rr
-    import rerun.blueprint as rrb
     from lerobot.datasets import LeRobotDataset
+    from lerobot.scripts.lerobot_dataset_viz import visualize_dataset
 
-    from lerobot_dextac.tactile.biotip import DOME_RADIUS_MM, dome_markers
+    from lerobot_dextac.datasets.schema import decode_marker_cloud, read_biotip_meta
+    from lerobot_dextac.tactile.biotip import dome_markers
 
+    meta = LeRobotDataset(repo_id, root=root).meta
+    if not 0 <= episode < meta.total_episodes:
+        raise ValueError(f"episode {episode} not in {root} (it has {meta.total_episodes} episodes: 0..{meta.total_episodes - 1})")
     ds = LeRobotDataset(repo_id, root=root, episodes=[episode])
-    if ds.meta.total_episodes <= episode or episode < 0:
-        raise ValueError(f"episode {episode} not in {root} (it has {ds.meta.total_episodes} episodes)")
+    out_dir = Path(tempfile.mkdtemp(prefix="dextac_viz_"))
+    rrd = Path(visualize_dataset(ds, episode, mode="local", save=True, output_dir=out_dir))  # LeRobot's part
     names = ds.meta.features["observation.state"]["names"]
     idx = {n: i for i, n in enumerate(names)}
     has_markers = all(marker_cloud_key(f) in ds.meta.features for f in FINGERS)
-    cams = [c for c in CAMERAS if f"observation.images.{c}" in ds.meta.features]
-
-    rr.init("lerobot_dextac_viz", spawn=spawn and save is None)
-    if save:
-        rr.save(save)
-    views = [rrb.Spatial3DView(origin=f"{f}", name=f"{f} markers") for f in FINGERS] if has_markers else []
-    views += [rrb.Spatial2DView(origin=f"images/{c}", name=c) for c in cams]
-    views += [rrb.TimeSeriesView(origin="force", name="force (N)"), rrb.TimeSeriesView(origin="cop", name="CoP (mm)"),
-              rrb.TimeSeriesView(origin="joints", name="joints (rad)")]
-    rr.send_blueprint(rrb.Blueprint(rrb.Grid(*views)))
-
-    ref = dome_markers()
-    apex_z = DOME_RADIUS_MM
-    n_logged = 0
-    fps = ds.fps
+    tactile = read_biotip_meta(root) or {}
+    refs = {f: tactile.get("reference_markers_mm", {}).get(f, dome_markers()) for f in FINGERS}
+    cols = ["frame_index", "timestamp", "observation.state"]
+    if has_markers:
+        cols += [k for f in FINGERS for k in (marker_cloud_key(f), marker_valid_key(f))]
+    table = ds.hf_dataset.select_columns(cols).with_format("numpy")  # numbers only: no image decoding again
+    rows = range(0, len(table), max(1, every))
     from tqdm import tqdm
 
-    for i in tqdm(range(0, len(ds), max(1, every)), desc=f"episode {episode} to rerun", unit="frame"):
-        item = ds[i]
-        fi = int(item["frame_index"])
-        rr.set_time("frame", sequence=fi)
-        rr.set_time("time", duration=fi / fps)
-        state = item["observation.state"].numpy()
+    for r in tqdm(rows, desc=f"episode {episode}: tactile to rerun", unit="frame"):
+        item = table[r]
+        rr.set_time("frame_index", sequence=int(item["frame_index"]))
+        rr.set_time("timestamp", timestamp=float(item["timestamp"]))
+        state = np.asarray(item["observation.state"])
         for f in FINGERS:
             force = float(state[idx[f"{f}.force_n"]])
-            cop = np.array([state[idx[f"{f}.cop_x_mm"]], state[idx[f"{f}.cop_y_mm"]]])
+            cop = (float(state[idx[f"{f}.cop_x_mm"]]), float(state[idx[f"{f}.cop_y_mm"]]))
             rr.log(f"force/{f}", rr.Scalars(force))
-            rr.log(f"cop/{f}/x", rr.Scalars(float(cop[0])))
-            rr.log(f"cop/{f}/y", rr.Scalars(float(cop[1])))
+            rr.log(f"cop/{f}/x", rr.Scalars(cop[0]))
+            rr.log(f"cop/{f}/y", rr.Scalars(cop[1]))
             if has_markers:
-                cloud = item[marker_cloud_key(f)].numpy()
-                valid_key = marker_valid_key(f)
-                found = item[valid_key].numpy() > 0 if valid_key in item else np.ones(len(cloud), bool)
-                cloud = cloud[found]  # lost markers are not drawn
-                disp = np.linalg.norm(cloud - ref[found], axis=1)
-                rr.log(f"{f}/markers", rr.Points3D(np.nan_to_num(cloud), colors=displacement_colors(disp), radii=0.12))
-                rr.log(f"{f}/cop", rr.Points3D([[cop[0], cop[1], apex_z]], colors=[(255, 255, 0)],
-                                               radii=0.2 + 0.1 * max(force, 0.0), labels=[f"{force:.2f} N"]))
-        for k in JOINT_KEYS:
-            rr.log(f"joints/{k.removesuffix('.pos')}", rr.Scalars(float(state[idx[k]])))
-        for c in cams:
-            rr.log(f"images/{c}", rr.Image(_hwc(item[f"observation.images.{c}"])))
-        n_logged += 1
+                cloud = decode_marker_cloud(item[marker_cloud_key(f)], item[marker_valid_key(f)])
+                log_fingertip(TACTILE, f, cloud, refs[f], force, cop)
+    rr.send_blueprint(_blueprint(ds, has_markers))
+    rr.disconnect()  # flush the file sink
     if save:
-        rr.disconnect()  # flush the file sink
-    return {"frames_logged": n_logged, "markers": has_markers, "cameras": len(cams), "save": save}
+        Path(save).parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(str(rrd), save)
+        shutil.rmtree(out_dir, ignore_errors=True)
+        rrd = Path(save)
+    return {"frames_logged": len(rows), "markers": has_markers, "cameras": len(ds.meta.camera_keys), "rrd": str(rrd)}
+
+
+def _rerun_cli() -> str:
+    cli = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
+    if cli is None:
+        raise SystemExit("lerobot-dextac-viz: the `rerun` viewer is not installed next to this Python (pip install rerun-sdk)")
+    return cli
 
 
 def main(argv: list[str] | None = None) -> int:
+    from lerobot.utils.utils import init_logging
+
+    init_logging()
     p = argparse.ArgumentParser(prog="lerobot-dextac-viz", description=__doc__.split("\n\n")[0])
     p.add_argument("--root", required=True, help="dataset root")
     p.add_argument("--episode", type=int, default=0)
     p.add_argument("--repo-id", default="local/dextac")
-    p.add_argument("--save", default=None, help="write an .rrd file instead of opening the viewer (headless)")
-    p.add_argument("--every", type=int, default=1, help="log every n-th frame")
+    p.add_argument("--save", default=None, help="write an .rrd file and exit (headless)")
+    p.add_argument("--web", action="store_true", help="serve a web viewer for a browser on another machine")
+    p.add_argument("--web-port", type=int, default=9090, help="port of the web viewer (--web)")
+    p.add_argument("--grpc-port", type=int, default=9876, help="port the web viewer fetches the recording from (--web)")
+    p.add_argument("--every", type=int, default=1, help="log the tactile entities of every n-th frame")
     args = p.parse_args(argv)
-    out = log_episode(args.root, args.episode, args.repo_id, save=args.save, spawn=args.save is None, every=args.every)
-    print(out)
-    return 0
+    try:
+        out = log_episode(args.root, args.episode, args.repo_id, save=args.save, every=args.every)
+    except (ValueError, FileNotFoundError) as err:
+        raise SystemExit(f"lerobot-dextac-viz: {err}") from None
+    print(out, flush=True)
+    if args.save:
+        return 0
+    cmd = [_rerun_cli(), out["rrd"]]
+    if args.web:  # rerun's own web viewer serving the recording; Ctrl-C stops it
+        cmd += ["--serve-web", "--web-viewer-port", str(args.web_port), "--port", str(args.grpc_port)]
+        print(f"web viewer: open http://HOST:{args.web_port}/?url=rerun%2Bhttp%3A%2F%2FHOST%3A{args.grpc_port}%2Fproxy "
+              f"with HOST this machine's name (ports {args.web_port} and {args.grpc_port}); Ctrl-C stops", flush=True)
+    # Its own process group: `rerun` is a wrapper that starts the viewer binary, and both must stop with us.
+    viewer = subprocess.Popen(cmd, start_new_session=True)
+
+    def stop(*_):
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(viewer.pid, signal.SIGTERM)
+
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        return viewer.wait()
+    except KeyboardInterrupt:
+        stop()
+        return viewer.wait()
+    finally:
+        shutil.rmtree(Path(out["rrd"]).parent, ignore_errors=True)  # the temporary recording
 
 
 if __name__ == "__main__":

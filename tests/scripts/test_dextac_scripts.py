@@ -66,15 +66,21 @@ def test_viz_writes_rrd_with_markers_cop_force_images(cli_demos, tmp_path):
 
     rrd = tmp_path / "ep0.rrd"
     out = viz.log_episode(cli_demos / "dextac_60ml", 0, save=str(rrd))
-    assert out == {"frames_logged": 12, "markers": True, "cameras": 7, "save": str(rrd)}
+    assert out == {"frames_logged": 12, "markers": True, "cameras": 7, "rrd": str(rrd)}
     assert rrd.read_bytes()[:4] == b"RRF2"
     cli = shutil.which("rerun", path=str(BIN)) or shutil.which("rerun")
     if cli is None:
         pytest.skip("rerun CLI not found to inspect the .rrd")
     text = subprocess.run([cli, "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=60,
                           env={**os.environ, "RERUN_ANALYTICS": "0"}).stdout
-    for entity in ("/thumb/markers", "/index/cop", "force/middle", "images/thumb_tactile_left", "images/fixed_rgb"):
+    # LeRobot's viewer (cameras, named action/state) and our tactile entities on its timelines.
+    for entity in ("/tactile/thumb/markers", "/tactile/index/cop", "/force/middle", "/cop/thumb/x",
+                   "observation.images.thumb_tactile_left", "observation.images.fixed_rgb", "/action", "/state"):
         assert entity in text, entity
+    tables = subprocess.run([cli, "rrd", "print", "-vvv", str(rrd)], capture_output=True, text=True, timeout=60,
+                            env={**os.environ, "RERUN_ANALYTICS": "0"}).stdout
+    for view in ("[index markers]", "[force (N)]", "[observation.images.middle_tactile_right]"):  # ours + LeRobot's
+        assert view in tables, view
 
 
 def test_displacement_colours():
@@ -119,8 +125,11 @@ def test_display_data_logs_tactile_images_and_force(tmp_path):
     text = subprocess.run([cli, "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=60,
                           env={**os.environ, "RERUN_ANALYTICS": "0"}).stdout
     for entity in ("observation.thumb_tactile_left", "observation.thumb.force_n", "observation.index.cop_x_mm",
-                   "action.middle.force_n"):
+                   "action.middle.force_n", "/tactile/thumb/markers", "/tactile/middle/cop"):  # + the robot's clouds
         assert entity in text, entity
+    tables = subprocess.run([cli, "rrd", "print", "-vvv", str(rrd)], capture_output=True, text=True,
+                            timeout=60, env={**os.environ, "RERUN_ANALYTICS": "0"}).stdout
+    assert "[thumb markers]" in tables, "the marker-cloud views were not added to LeRobot's live layout"
 
 
 @pytest.mark.slow
@@ -269,3 +278,35 @@ def test_check_cli_refuses_a_bad_sweep(capsys):
     with pytest.raises(SystemExit):
         check.main(["--sweep", "offset_normal_mm=20", "--seeds", "1"])
     assert "offset_normal_mm: [20.0] outside its physical range [-10.0, 10.0] mm" in capsys.readouterr().err
+
+
+def test_viz_web_serves_a_viewer_for_a_remote_browser(cli_demos):
+    """--web: rerun's web viewer over HTTP (and the recording over gRPC) for a machine without a display."""
+    import socket
+    import urllib.request
+
+    def free_port():
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            return s.getsockname()[1]
+
+    web, grpc = free_port(), free_port()
+    proc = subprocess.Popen([str(BIN / "lerobot-dextac-viz"), "--root", str(cli_demos / "dextac_20ml"), "--web",
+                             "--web-port", str(web), "--grpc-port", str(grpc)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env={**os.environ, "RERUN_ANALYTICS": "0"})
+    try:
+        page, t0 = None, time.time()
+        while page is None and time.time() - t0 < 120 and proc.poll() is None:
+            try:
+                page = urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=2).read().decode()
+            except OSError:
+                time.sleep(0.5)
+        assert page is not None and "rerun" in page.lower(), proc.poll()
+        with socket.create_connection(("127.0.0.1", grpc), timeout=5):
+            pass  # the recording is served too
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    time.sleep(1)
+    left = subprocess.run(["pgrep", "-f", "--", f"web-viewer-port {web}"], capture_output=True, text=True).stdout.split()
+    assert not left, f"the rerun viewer outlived lerobot-dextac-viz: {left}"

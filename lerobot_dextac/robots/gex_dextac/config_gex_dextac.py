@@ -69,6 +69,9 @@ class GexDextacConfig(RobotConfig):
     log_markers: bool = True
     # Folder of the marker logs; None: $HF_LEROBOT_HOME/marker_logs/gex_dextac/<id>.
     marker_log_dir: str | None = None
+    # With lerobot-record --display_data=true (rerun): also show each fingertip's 3-D marker cloud, coloured
+    # by displacement, and its CoP, beside LeRobot's live images and scalars.
+    display_markers: bool = True
 
     # ---- the XL330 servos, both backends: registers written on the real hand, torque ceiling of the
     # simulated one (--robot.servo.goal_current_ma=...; see lerobot_dextac.servo)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import sys
 from functools import cached_property
 
 import numpy as np
@@ -69,6 +70,8 @@ class GexDextac(Robot):
         self.last_controller_step = None
         self._hold: SensorHold | None = None  # built at connect (a fresh count per connection)
         self._marker_log = None  # MarkerLogWriter of this connection (log_markers)
+        self._references: dict = {}  # finger -> reference cloud P_i(0), mm (the displays colour by displacement)
+        self._display_layout_sent = False
 
     # ------------------------------------------------------------------ features
     @cached_property
@@ -117,8 +120,11 @@ class GexDextac(Robot):
             raise
         self.backend = backend
         self._hold = SensorHold(self.config.max_held_sensor_frames, sim_backend.SensorFault)
+        params = self.backend.tactile_parameters() if hasattr(self.backend, "tactile_parameters") else {}
+        self._references = params.get("reference_mm", {})
+        self._display_layout_sent = False
         if self.config.log_markers:
-            self._open_marker_log()
+            self._open_marker_log(params)
         self.world.extra["max_held_sensor_frames"] = self.config.max_held_sensor_frames  # the teleop's reads too
         try:
             if calibrate and not self.is_calibrated:
@@ -158,11 +164,10 @@ class GexDextac(Robot):
                   "calibration_fpath": str(self.calibration_fpath)}
         return real_backend.RealHandBackend(real_backend.RealBackendConfig(**wiring, **shared))
 
-    def _open_marker_log(self) -> None:
+    def _open_marker_log(self, params: dict) -> None:
         from lerobot_dextac.robots.gex_dextac import marker_log
 
         cfg = self.config
-        params = self.backend.tactile_parameters() if hasattr(self.backend, "tactile_parameters") else {}
         header = {"robot": self.name, "robot_id": self.id, "backend": cfg.backend, "mode": cfg.mode,
                   "syringe_ml": cfg.syringe_ml, "seed": cfg.seed, "tactile": params}
         log_dir = cfg.marker_log_dir or marker_log.default_log_dir(str(self.id))
@@ -234,7 +239,29 @@ class GexDextac(Robot):
         if self._marker_log is not None:
             self._marker_log.append(np.array([obs[k] for k in STATE_KEYS], dtype=np.float32),
                                     {f: state.fingertips[f].markers_mm for f in FINGERS})
+        if self.config.display_markers and "rerun" in sys.modules:  # rerun is imported by --display_data
+            self._display_tactile(state)
         return {k: obs[k] for k in self.observation_features}
+
+    def _display_tactile(self, state) -> None:
+        """``--display_data=true``: the fingertips in the rerun recording LeRobot opened (none: nothing)."""
+        import rerun as rr
+
+        if rr.get_data_recording() is None:
+            return
+        from lerobot_dextac.tactile.biotip import dome_markers
+        from lerobot_dextac.tactile.rerun_log import log_fingertip
+
+        for f in FINGERS:
+            tip = state.fingertips[f]
+            log_fingertip("tactile", f, tip.markers_mm, self._references.get(f, dome_markers()), tip.force_n, tip.cop_mm)
+        if not self._display_layout_sent:
+            from lerobot_dextac.lerobot_compat import add_views_to_live_display
+
+            import rerun.blueprint as rrb
+
+            self._display_layout_sent = add_views_to_live_display(
+                [rrb.Spatial3DView(origin=f"tactile/{f}", name=f"{f} markers") for f in FINGERS])
 
     # ------------------------------------------------------------------ action
     def action_vector(self, action: dict) -> np.ndarray:

@@ -7,6 +7,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest
+from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnectedError
 
 import lerobot_dextac  # noqa: F401
 from lerobot_dextac.features import ACTION_KEYS
@@ -42,14 +43,14 @@ def test_connect_registers_and_disconnect_cleans_up():
     t.connect()
     try:
         assert sim_backend.registered_worlds()["k-reg"].teleop_type == "gex_kinesthetic"
-        with pytest.raises(RuntimeError, match="already connected"):
+        with pytest.raises(DeviceAlreadyConnectedError, match="already connected"):  # LeRobot's check
             t.connect()
         with pytest.raises(RuntimeError, match="no gex_dextac robot"):
             t.get_action()
     finally:
         t.disconnect()
     assert "k-reg" not in sim_backend.registered_worlds()
-    with pytest.raises(RuntimeError, match="not connected"):
+    with pytest.raises(DeviceNotConnectedError, match="not connected"):
         t.get_action()
 
 

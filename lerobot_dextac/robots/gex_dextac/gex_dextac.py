@@ -24,7 +24,7 @@ from functools import cached_property
 
 import numpy as np
 from lerobot.robots.robot import Robot
-from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnectedError
+from lerobot.utils.decorators import check_if_already_connected, check_if_not_connected
 
 from lerobot_dextac.features import (
     ACTION_KEYS,
@@ -108,9 +108,8 @@ class GexDextac(Robot):
     def configure(self) -> None:
         self.backend.set_teaching(self.config.mode == "teaching")
 
+    @check_if_already_connected
     def connect(self, calibrate: bool = True) -> None:
-        if self.is_connected:
-            raise DeviceAlreadyConnectedError(f"{self} is already connected")
         backend = self._make_backend()
         backend.connect()
         try:
@@ -190,8 +189,7 @@ class GexDextac(Robot):
 
     # ------------------------------------------------------------------ observation
     def _check_ready(self) -> None:
-        if not self.is_connected:
-            raise DeviceNotConnectedError(f"{self} is not connected; call connect() first")
+        """Beyond LeRobot's connection check (the decorators): teaching needs the kinesthetic teleop."""
         if self.config.mode == "teaching" and self.world.teleop_type != KINESTHETIC_TELEOP:
             got = self.world.teleop_type
             raise RuntimeError(
@@ -208,6 +206,7 @@ class GexDextac(Robot):
         except Exception as err:  # the error being raised matters more
             logger.error("could not switch %s to torque off: %s", self, err)
 
+    @check_if_not_connected
     def get_observation(self) -> dict:
         self._check_ready()
         if self.config.mode == "teaching" and hasattr(self.backend, "start_frame"):
@@ -297,6 +296,7 @@ class GexDextac(Robot):
         out[COP_SLICE] = (cop * scale).ravel()
         return out
 
+    @check_if_not_connected
     def send_action(self, action: dict) -> dict:
         self._check_ready()
         vec = self.action_vector(action)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 from lerobot.teleoperators.teleoperator import Teleoperator
+from lerobot.utils.decorators import check_if_already_connected, check_if_not_connected
 
 from lerobot_dextac.features import ACTION_KEYS, FINGERS, JOINT_KEYS
 from lerobot_dextac.robots.gex_dextac import sim_backend
@@ -54,11 +55,10 @@ class GexKinesthetic(Teleoperator):
     def configure(self) -> None:
         pass
 
+    @check_if_already_connected
     def connect(self, calibrate: bool = True) -> None:
         # Registering is all: lerobot-record connects the teleoperator before the robot, so the hand
         # itself may not exist yet; it is looked up at every get_action.
-        if self._connected:
-            raise RuntimeError(f"{self} is already connected")
         sim_backend.attach_teleop(self.config.world_id, self.name)
         sim_backend.ensure_episode_listener()
         self._connected = True
@@ -74,8 +74,6 @@ class GexKinesthetic(Teleoperator):
         pass  # the person feels the hand directly
 
     def _backend(self):
-        if not self._connected:
-            raise RuntimeError(f"{self} is not connected; call connect() first")
         world = sim_backend.get_world(self.config.world_id)
         if world.backend is None:
             raise RuntimeError(
@@ -89,6 +87,7 @@ class GexKinesthetic(Teleoperator):
             )
         return world.backend
 
+    @check_if_not_connected
     def get_action(self) -> dict:
         backend = self._backend()
         if isinstance(backend, sim_backend.SimHandBackend):

@@ -290,6 +290,9 @@ class DemosDatasetConfig(DatasetRecordConfig):
     video: bool = True  # as lerobot-record; false: PNG images inside the parquet files (lossless, ~3x larger)
     rgb_encoder: DemosVideoEncoderConfig = field(default_factory=DemosVideoEncoderConfig)  # AV1, crf 30, GOP 10
     push_to_hub: bool = False
+    # Encode while the simulation runs (LeRobot's encoder threads), not after each demonstration: the same
+    # frames, 12.3 s instead of 15.5 s for 3 demonstrations here (docs/recording.md).
+    streaming_encoding: bool = True
     num_image_writer_threads_per_camera: int = 0  # in the record loop's thread: no faster with threads on 2 cores
 
 

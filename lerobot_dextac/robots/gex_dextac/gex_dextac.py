@@ -255,9 +255,9 @@ class GexDextac(Robot):
             tip = state.fingertips[f]
             log_fingertip("tactile", f, tip.markers_mm, self._references.get(f, dome_markers()), tip.force_n, tip.cop_mm)
         if not self._display_layout_sent:
-            from lerobot_dextac.lerobot_compat import add_views_to_live_display
-
             import rerun.blueprint as rrb
+
+            from lerobot_dextac.lerobot_compat import add_views_to_live_display
 
             self._display_layout_sent = add_views_to_live_display(
                 [rrb.Spatial3DView(origin=f"tactile/{f}", name=f"{f} markers") for f in FINGERS])

@@ -26,10 +26,11 @@ import numpy as np
 # name -> RGBEncoderConfig keyword arguments. "lerobot_default" is LeRobot 0.6.1's (AV1, crf 30, GOP 2).
 SETTINGS: dict[str, dict] = {
     "lerobot_default": {},
-    "av1_crf30_g10": {"g": 10},  # lerobot-dextac-demos' default
+    "av1_crf30_g10": {"g": 10},  # lerobot-dextac-demos' default (DemosVideoEncoderConfig)
     "av1_crf38_g10": {"crf": 38, "g": 10},
     "h264_crf20_g10": {"vcodec": "h264", "crf": 20, "g": 10, "preset": "veryfast"},
 }
+DEMOS_DEFAULT = "av1_crf30_g10"
 MATCH_PX = 0.5
 
 
@@ -111,7 +112,8 @@ def run_storage_bench(args) -> dict:
         n_demos = png.meta.total_episodes
         rng = np.random.default_rng(0)
         rows = sorted(rng.choice(png.meta.total_frames, size=min(40, png.meta.total_frames), replace=False).tolist())
-        for k, v in _bytes(png_root).items():
+        png_bytes = _bytes(png_root)
+        for k, v in png_bytes.items():
             out[f"storage.png.bytes_per_demo.{k}"] = v / n_demos
         out["storage.png.frames_per_demo"] = png.meta.total_frames / n_demos
         out["storage.png.sample_ms"] = _sample_ms(png, rows)
@@ -127,7 +129,7 @@ def run_storage_bench(args) -> dict:
             sizes = _bytes(root)
             for k, v in sizes.items():
                 out[f"storage.{name}.bytes_per_demo.{k}"] = v / n_demos
-            out[f"storage.{name}.size_vs_png"] = sizes["total"] / _bytes(png_root)["total"]
+            out[f"storage.{name}.size_vs_png"] = sizes["total"] / png_bytes["total"]
             for k, v in _readability(png, vid, rows[::2]).items():
                 out[f"storage.{name}.{k}"] = v
             out[f"storage.{name}.sample_ms"] = _sample_ms(vid, rows)
@@ -140,7 +142,7 @@ def run_storage_bench(args) -> dict:
                 out[f"storage.{name}.train_samples_per_s"] = r["samples_per_s"]
                 out[f"storage.{name}.train_data_s"] = r["data_s"]
             # LeRobot's own reader on the demos' default storage: what the column-first queries save.
-            ns = argparse.Namespace(train_repo_id="local/stock", train_e2e=str(roots.get("av1_crf30_g10", root)),
+            ns = argparse.Namespace(train_repo_id="local/stock", train_e2e=str(roots.get(DEMOS_DEFAULT, root)),
                                     train_batch_size=8, train_steps=args.storage_train_steps)
             r = _train_once("dextac_act", ns, 0, tmp / "train_stock", ("--policy.fast_chunk_queries=false",))
             out["storage.stock_reader.train_samples_per_s"] = r["samples_per_s"]

@@ -32,10 +32,10 @@ class MarkerLogError(RuntimeError):
     """The logs do not hold what the dataset needs; the dataset is left as it was."""
 
 
-def _find_episode(state: np.ndarray, sessions: list, start: tuple[int, int]) -> tuple[int, int] | None:
+def _find_episode(state: np.ndarray, session_states: list, start: tuple[int, int]) -> tuple[int, int] | None:
     """(session, first row) of the first run of rows equal to ``state`` (T, 20) at or after ``start``."""
-    for s in range(start[0], len(sessions)):
-        rows = sessions[s][1]["state"]
+    for s in range(start[0], len(session_states)):
+        rows = session_states[s]
         lo = start[1] if s == start[0] else 0
         for j in np.flatnonzero((rows[lo:] == state[0]).all(axis=1)) + lo:
             if j + len(state) <= len(rows) and np.array_equal(rows[j:j + len(state)], state):
@@ -55,8 +55,8 @@ def add_markers_from_logs(root: str | Path, log_dirs, repo_id: str = "local/dext
     keys = list(marker_features())
     if all(k in ds.meta.features for k in keys):
         return {"root": str(root), "added": False, "reason": "the dataset already holds the marker clouds"}
-    sessions = [(p, *read_session(p)) for p in find_sessions(log_dirs)]
-    sessions = [(p, rows, header) for p, header, rows in sessions if len(rows)]
+    sessions = [(p, *read_session(p)) for p in find_sessions(log_dirs)]  # (path, header, rows)
+    sessions = [s for s in sessions if len(s[2])]
     if not sessions:
         raise MarkerLogError(f"no marker log under {[str(d) for d in log_dirs]}; the robot writes one per connection "
                              "(--robot.log_markers=true, folder --robot.marker_log_dir)")
@@ -64,34 +64,34 @@ def add_markers_from_logs(root: str | Path, log_dirs, repo_id: str = "local/dext
     ep_index = np.asarray(table["episode_index"])
     state = np.asarray(table["observation.state"], dtype=np.float32)
     n = len(ep_index)
-    clouds = np.zeros((len(FINGERS), n, *marker_features()[marker_cloud_key(FINGERS[0])]["shape"]), np.float32)
+    feats = marker_features()
+    clouds = np.zeros((len(FINGERS), n, *feats[marker_cloud_key(FINGERS[0])]["shape"]), np.float32)
     valid = np.zeros((len(FINGERS), n, clouds.shape[2]), np.uint8)
+    session_states = [rows["state"] for _, _, rows in sessions]
     at, used, tactile = (0, 0), [], None
     for ep in sorted(set(ep_index.tolist())):
         rows = np.flatnonzero(ep_index == ep)
-        hit = _find_episode(state[rows], [(p, r) for p, r, _ in sessions], at)
+        hit = _find_episode(state[rows], session_states, at)
         if hit is None:
-            hit = _find_episode(state[rows], [(p, r) for p, r, _ in sessions], (0, 0))  # out of order (resumed)
+            hit = _find_episode(state[rows], session_states, (0, 0))  # out of order (resumed)
         if hit is None:
             raise MarkerLogError(
                 f"episode {ep} ({len(rows)} frames) is in none of the {len(sessions)} marker log(s) under "
                 f"{[str(d) for d in log_dirs]}: recorded with --robot.log_markers=false, another --robot.marker_log_dir, "
                 "or with a processor that changed observation.state; the dataset is unchanged")
         s, j = hit
-        path, log_rows, header = sessions[s]
+        path, header, log_rows = sessions[s]
         block = log_rows[j:j + len(rows)]
         refs = header.get("tactile", {}).get("reference_mm", {})
         if tactile is None and header.get("tactile"):
             tactile = header["tactile"]
         for i, f in enumerate(FINGERS):
             ref = np.asarray(refs[f], np.float32) if f in refs else dome_markers()  # lost markers are stored here
-            for r, b in zip(rows, block["markers_mm"][:, i]):
-                clouds[i, r], valid[i, r] = encode_marker_cloud(b, ref)
+            clouds[i, rows], valid[i, rows] = encode_marker_cloud(block["markers_mm"][:, i], ref)
         used.append({"episode_index": int(ep), "log": path.name, "first_row": j, "frames": len(rows)})
         at = (s, j + len(rows))
     features = {}
     for i, f in enumerate(FINGERS):
-        feats = marker_features()
         features[marker_cloud_key(f)] = (clouds[i], dict(feats[marker_cloud_key(f)]))
         features[marker_valid_key(f)] = (valid[i], dict(feats[marker_valid_key(f)]))
     work = root.with_name(root.name + ".adding-markers")

@@ -51,12 +51,12 @@ def marker_features() -> dict:
 
 def encode_marker_cloud(cloud_mm, reference_mm):
     """(cloud without NaN, validity mask) for a dataset frame: lost markers (NaN) are stored at their
-    reference position P_i(0) with mask 0, so the stored values stay finite."""
+    reference position P_i(0) with mask 0, so the stored values stay finite. Works on (..., N, 3)."""
     import numpy as np
 
     cloud = np.asarray(cloud_mm, dtype=np.float32)
     valid = np.isfinite(cloud).all(axis=-1)
-    stored = np.where(valid[:, None], cloud, np.asarray(reference_mm, dtype=np.float32))
+    stored = np.where(valid[..., None], cloud, np.asarray(reference_mm, dtype=np.float32))
     return stored, valid.astype(np.uint8)
 
 

@@ -191,20 +191,18 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
             "outcomes": {o: sum(e["outcome"] == o for e in log[-episodes:]) for o in ("success", "partial", "failure")}}
 
 
-def record_size_in_parallel(size_ml: int, episodes: int, root: str | Path, repo_id: str, workers: int,
-                            start: str = "open", image_hw: tuple[int, int] = DEFAULT_IMAGE_HW, seed: int = 0,
-                            use_videos: bool = False, max_frames: int | None = None, rgb_encoder=None,
-                            task: str | None = None, streaming_encoding: bool = False,
-                            encoder_threads: int | None = None) -> dict:
-    """:func:`record_size` over ``workers`` processes, each on its own contiguous seed range, then one
-    dataset at ``root``: LeRobot's ``aggregate_datasets`` of the parts, the sidecar log concatenated in
-    seed order (episode indices shifted), the BioTip sidecar (the same in every part) copied."""
+def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dict:
+    """One size of ``cfg`` over ``workers`` processes, each this command on its own contiguous seed range
+    (``cfg`` with the part's root, episode count and first seed), then one dataset at the size's root:
+    LeRobot's ``aggregate_datasets`` of the parts, the sidecar log concatenated in seed order (episode
+    indices shifted), the BioTip sidecar (the same in every part) copied."""
     import draccus
-    from lerobot_dextac.lerobot_compat import aggregate_datasets  # LeRobot's, arrays kept (see there)
 
     from lerobot_dextac.datasets.card import write_card
+    from lerobot_dextac.lerobot_compat import aggregate_datasets  # LeRobot's, arrays kept (see there)
 
-    root = Path(root)
+    repo_id, root, task = cfg.target(size_ml)
+    episodes = cfg.dataset.num_episodes
     if root.exists() and any(root.iterdir()):
         raise FileExistsError(f"dataset root {str(root)!r} is not empty; --workers writes a new dataset "
                               "(--resume appends in one process)")
@@ -214,16 +212,13 @@ def record_size_in_parallel(size_ml: int, episodes: int, root: str | Path, repo_
     parts_dir.mkdir(parents=True)
     counts = [episodes // workers + (i < episodes % workers) for i in range(workers)]
     t0 = time.perf_counter()
-    procs, part_roots, first = [], [], seed
+    procs, part_roots, first = [], [], cfg.seed
     for i, n in enumerate(c for c in counts if c):
         part = parts_dir / f"part{i}"
-        part_cfg = DemosConfig(
-            dataset=DemosDatasetConfig(repo_id=repo_id, root=str(part), num_episodes=n, video=use_videos,
-                                       single_task=task or "", streaming_encoding=streaming_encoding,
-                                       encoder_threads=encoder_threads,
-                                       rgb_encoder=DemosVideoEncoderConfig(**dataclasses.asdict(rgb_encoder))
-                                       if rgb_encoder is not None else DemosVideoEncoderConfig()),
-            sizes=[size_ml], start=start, image_hw=tuple(image_hw), seed=first, max_frames=max_frames)
+        part_cfg = dataclasses.replace(
+            cfg, sizes=[size_ml], seed=first, workers=1, resume=False,
+            dataset=dataclasses.replace(cfg.dataset, repo_id=repo_id, root=str(part), num_episodes=n,
+                                        single_task=task, push_to_hub=False))  # the merged dataset is pushed
         cfg_path = parts_dir / f"part{i}.yaml"
         with open(cfg_path, "w") as fh:
             draccus.dump(part_cfg, fh)
@@ -372,15 +367,14 @@ def main(argv: list[str] | None = None) -> int:
     summaries = []
     for size in cfg.sizes:
         repo_id, root, task = cfg.target(size)
-        common = dict(start=cfg.start, image_hw=tuple(cfg.image_hw), seed=cfg.seed, use_videos=d.video,
-                      max_frames=cfg.max_frames_per_demo(), rgb_encoder=d.rgb_encoder, task=task,
-                      streaming_encoding=d.streaming_encoding, encoder_threads=d.encoder_threads)
         if cfg.workers > 1 and d.num_episodes > 1:
-            summaries.append(record_size_in_parallel(size, d.num_episodes, root, repo_id,
-                                                     min(cfg.workers, d.num_episodes), **common))
+            summaries.append(record_size_in_parallel(cfg, size, min(cfg.workers, d.num_episodes)))
         else:
             summaries.append(record_size(size, d.num_episodes, root, repo_id, resume=cfg.resume, verbose=True,
-                                         **common))
+                                         start=cfg.start, image_hw=tuple(cfg.image_hw), seed=cfg.seed,
+                                         use_videos=d.video, max_frames=cfg.max_frames_per_demo(),
+                                         rgb_encoder=d.rgb_encoder, task=task,
+                                         streaming_encoding=d.streaming_encoding, encoder_threads=d.encoder_threads))
         if d.push_to_hub:
             from lerobot_dextac.datasets.card import push_dataset
 

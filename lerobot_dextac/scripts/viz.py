@@ -45,13 +45,13 @@ def log_episode(root: str | Path, episode: int, repo_id: str = "local/dextac", s
                 every: int = 1) -> dict:
     """Write one episode to an .rrd (``save``, or a temporary file whose path is returned)."""
     import rerun as rr
-    from lerobot.datasets import LeRobotDataset
+    from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
     from lerobot.scripts.lerobot_dataset_viz import visualize_dataset
 
     from lerobot_dextac.datasets.schema import decode_marker_cloud, read_biotip_meta
     from lerobot_dextac.tactile.biotip import dome_markers
 
-    meta = LeRobotDataset(repo_id, root=root).meta
+    meta = LeRobotDatasetMetadata(repo_id, root=root)  # the episode count, without loading the frames
     if not 0 <= episode < meta.total_episodes:
         raise ValueError(f"episode {episode} not in {root} (it has {meta.total_episodes} episodes: 0..{meta.total_episodes - 1})")
     ds = LeRobotDataset(repo_id, root=root, episodes=[episode])

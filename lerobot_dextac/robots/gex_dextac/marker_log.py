@@ -6,8 +6,8 @@ Instead the robot appends, for every ``get_observation()``, one fixed-size row t
 
 - ``state``: the observation's 20 values as float32, in ``STATE_KEYS`` order: exactly the
   ``observation.state`` LeRobot's ``build_dataset_frame`` will store for that frame;
-- ``markers_mm``: (3, 415, 3) float32, sensor frame, NaN where a marker is lost;
-- ``valid``: (3, 415) uint8, 1 tracked / 0 lost.
+- ``markers_mm``: (3, 415, 3) float32, sensor frame, NaN where a marker is lost (the dataset's validity
+  mask is derived from the NaNs when the clouds are added).
 
 ``lerobot-dextac-add-markers ROOT`` later finds each recorded episode in the logs (its frames are
 consecutive observations, so a run of rows whose ``state`` equals the episode's ``observation.state``
@@ -30,19 +30,23 @@ from lerobot_dextac.features import FINGERS, STATE_KEYS
 from lerobot_dextac.tactile.biotip import N_MARKERS
 
 FORMAT = "lerobot_dextac.marker_log/1"
-ROW = np.dtype([("state", "<f4", (len(STATE_KEYS),)), ("markers_mm", "<f4", (len(FINGERS), N_MARKERS, 3)),
-                ("valid", "u1", (len(FINGERS), N_MARKERS))])
+ROW = np.dtype([("state", "<f4", (len(STATE_KEYS),)), ("markers_mm", "<f4", (len(FINGERS), N_MARKERS, 3))])
+
+
+def log_root() -> Path:
+    """``$HF_LEROBOT_HOME/marker_logs/gex_dextac``: where LeRobot keeps its other per-robot files."""
+    from lerobot.utils.constants import HF_LEROBOT_HOME
+
+    return Path(HF_LEROBOT_HOME) / "marker_logs" / "gex_dextac"
 
 
 def default_log_dir(robot_id: str) -> Path:
-    """``$HF_LEROBOT_HOME/marker_logs/gex_dextac/<robot id>``: where LeRobot keeps its other per-robot files."""
-    from lerobot.utils.constants import HF_LEROBOT_HOME
-
-    return Path(HF_LEROBOT_HOME) / "marker_logs" / "gex_dextac" / robot_id
+    """``<log_root()>/<robot id>``."""
+    return log_root() / robot_id
 
 
 class MarkerLogWriter:
-    """One session's log. ``append`` costs one 16 kB write per frame."""
+    """One session's log. ``append`` costs one 15 kB write per frame."""
 
     def __init__(self, log_dir: str | Path, header: dict):
         self.dir = Path(log_dir).expanduser()
@@ -63,9 +67,7 @@ class MarkerLogWriter:
         row = self._row
         row["state"] = np.asarray(state, dtype=np.float32)
         for i, f in enumerate(FINGERS):
-            cloud = np.asarray(clouds_mm[f], dtype=np.float32)
-            row["markers_mm"][i] = cloud
-            row["valid"][i] = np.isfinite(cloud).all(axis=-1)
+            row["markers_mm"][i] = clouds_mm[f]
         self._fh.write(row.tobytes())
         self.rows += 1
 

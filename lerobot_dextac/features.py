@@ -48,10 +48,11 @@ CAMERAS: tuple[str, ...] = (FIXED_CAMERA,) + TACTILE_CAMERAS
 
 
 def marker_cloud_key(finger: str) -> str:
-    """Dataset key of a fingertip's (415, 3) marker cloud, mm, sensor frame; a lost marker is stored at
-    its reference position P_i(0) and flagged in :func:`marker_valid_key` (no NaN in datasets: stock
-    LeRobot stats would turn it into NaN stats)."""
-    return f"observation.tactile.{finger}_markers_mm"
+    """Dataset key of a fingertip's (415, 3) marker cloud: int16 displacement dP_i (eq. 1) from the reference
+    cloud P_i(0) in 10 um steps, sensor frame (``datasets.schema.decode_marker_cloud`` gives mm); a lost
+    marker is stored as 0 and flagged in :func:`marker_valid_key` (no NaN in datasets: stock LeRobot stats
+    would turn it into NaN stats)."""
+    return f"observation.tactile.{finger}_markers_disp_10um"
 
 
 def marker_valid_key(finger: str) -> str:

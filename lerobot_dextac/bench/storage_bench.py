@@ -9,17 +9,21 @@ frame from PNG: recall within 0.5 px, dots found that PNG has not, centre shift)
 ``LeRobotDataset`` takes to return one training sample (all seven images decoded), and lerobot-train
 samples/s of ``dextac_act`` end to end (and once more on the demos' default storage with LeRobot's own
 chunk queries, ``--policy.fast_chunk_queries=false``), all against the PNG baseline of the same run.
+Sizes are also given against the layout before marker clouds were stored in 10 um steps (PNG with float32
+clouds, recorded in the same run: ``png_float32_clouds``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import statistics
 import tempfile
 import time
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -48,6 +52,31 @@ def _bytes(root: Path) -> dict[str, int]:
     parts = {p.name: sum(f.stat().st_size for f in p.rglob("*") if f.is_file()) for p in root.iterdir() if p.is_dir()}
     parts["total"] = sum(f.stat().st_size for f in root.rglob("*") if f.is_file())
     return parts
+
+
+@contextlib.contextmanager
+def _float32_cloud_layout():
+    """lerobot-dextac-demos storing marker clouds as before the 10 um steps (float32 absolute positions, a
+    lost marker at P_i(0)): the baseline "a tenth of today's size" is measured against. Bench only."""
+    from lerobot_dextac.datasets import schema
+    from lerobot_dextac.scripts import demos
+
+    new_features = schema.marker_features
+
+    def features():
+        feats = new_features()
+        for v in feats.values():
+            if v["dtype"] == "int16":
+                v.update(dtype="float32", names=["marker", "xyz_mm"])
+        return feats
+
+    def encode(cloud_mm, reference_mm):
+        cloud = np.asarray(cloud_mm, dtype=np.float32)
+        valid = np.isfinite(cloud).all(axis=-1)
+        return np.where(valid[..., None], cloud, np.asarray(reference_mm, np.float32)), valid.astype(np.uint8)
+
+    with mock.patch.object(schema, "marker_features", features), mock.patch.object(demos, "encode_marker_cloud", encode):
+        yield
 
 
 def _uint8(chw) -> np.ndarray:
@@ -117,6 +146,16 @@ def run_storage_bench(args) -> dict:
             out[f"storage.png.bytes_per_demo.{k}"] = v / n_demos
         out["storage.png.frames_per_demo"] = png.meta.total_frames / n_demos
         out["storage.png.sample_ms"] = _sample_ms(png, rows)
+        # The previous default (PNG, float32 clouds): what "a tenth of today's size" is measured against.
+        old_root = base / "png_float32_clouds"
+        if not old_root.exists():
+            with _float32_cloud_layout():
+                record_size(30, args.storage_demos, old_root, "local/png_float32_clouds", seed=args.storage_first_seed,
+                            use_videos=False)
+        old_bytes = _bytes(old_root)
+        for k, v in old_bytes.items():
+            out[f"storage.png_float32_clouds.bytes_per_demo.{k}"] = v / n_demos
+        out["storage.png.size_vs_png_float32_clouds"] = png_bytes["total"] / old_bytes["total"]
         roots = {"png": png_root}
         for name in args.storage_settings:
             root = base / name
@@ -130,6 +169,7 @@ def run_storage_bench(args) -> dict:
             for k, v in sizes.items():
                 out[f"storage.{name}.bytes_per_demo.{k}"] = v / n_demos
             out[f"storage.{name}.size_vs_png"] = sizes["total"] / png_bytes["total"]
+            out[f"storage.{name}.size_vs_png_float32_clouds"] = sizes["total"] / old_bytes["total"]
             for k, v in _readability(png, vid, rows[::2]).items():
                 out[f"storage.{name}.{k}"] = v
             out[f"storage.{name}.sample_ms"] = _sample_ms(vid, rows)

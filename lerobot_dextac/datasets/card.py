@@ -70,11 +70,12 @@ def card_description(info: dict, episodes: list[dict] | None = None, notes: str 
         elif key.startswith("observation.tactile.") and key.endswith("_valid"):
             finger = key.rsplit(".", 1)[1].split("_")[0]
             lines.append(f"| `{key}` | {ft['dtype']} | {shape} | - | {finger} fingertip marker validity: 1 tracked, "
-                         "0 lost (the cloud then holds the marker's reference position) |")
+                         "0 lost (its displacement is then stored as 0) |")
         elif key.startswith("observation.tactile."):
             finger = key.rsplit(".", 1)[1].split("_")[0]
-            lines.append(f"| `{key}` | {ft['dtype']} | {shape} | mm | {finger} fingertip marker cloud P_i(t), "
-                         "415 markers x (x, y, z), sensor frame; a lost marker sits at P_i(0), see its mask |")
+            lines.append(f"| `{key}` | {ft['dtype']} | {shape} | 10 um | {finger} fingertip marker displacement "
+                         "P_i(t) - P_i(0), 415 markers x (x, y, z), sensor frame; P_i(0) in meta/dextac_biotip.json; "
+                         "0 for a lost marker, see its mask |")
         elif key in ("timestamp",):
             lines.append(f"| `{key}` | {ft['dtype']} | {shape} | s | time since episode start |")
         else:

@@ -1,9 +1,9 @@
 """Integrity checks of a recorded DexTac dataset (loads it with ``LeRobotDataset``).
 
 Checked: per-episode frame counts (metadata, rows, the demos' sidecar log), frame indices 0..n-1 and
-30 Hz timestamps, force/CoP in ``observation.state`` recomputed from the stored marker clouds with
-eqs. (1)-(4) (``biotip.read_markers`` with the reference clouds, gain and threshold stored in
-``meta/dextac_biotip.json`` when the dataset was written), and tactile images that actually show
+30 Hz timestamps, force/CoP in ``observation.state`` against eqs. (1)-(4) on the stored marker clouds (with
+the reference clouds, gain and threshold stored in ``meta/dextac_biotip.json`` when the dataset was
+written; within what the clouds' 10 um storage steps allow), and tactile images that actually show
 something during contact (not blank, and different from the same finger's least-pressed frame).
 """
 
@@ -25,12 +25,15 @@ from lerobot_dextac.features import (
 
 logger = logging.getLogger(__name__)
 
-# float32 storage of markers (about 1e-6 mm at 10 mm) and of force/CoP: what survives is rounding,
-# plus a marker sitting on the 0.05 mm press threshold flipping in or out of the pressed set (seen once in
-# 3836 frames: 0.0017 N / 0.067 mm), which the slack on the threshold below absorbs.
+# Stored force/CoP must lie within what eqs. (2)-(4) can give on the stored clouds, whose coordinates are
+# rounded to 10 um steps (datasets/schema.py): force_cop_errors bounds that rounding, and these tolerances
+# cover what is left, the float32 storage of observation.state and of the reference cloud.
 FORCE_TOL_N = 1e-3
 COP_TOL_MM = 1e-2
-THRESHOLD_SLACK_MM = 1e-4  # float32 rounding of a ~10 mm coordinate is about 1e-6 mm
+FLOAT_SLACK_MM = 1e-5  # float32 rounding of a ~10 mm coordinate (1e-6 mm) and the 6-decimal reference cloud
+# The rounding errors of the markers summed by eq. (3) are independent and uniform (the tracker's 0.01 mm
+# noise dithers them): their sum stays within this many standard deviations.
+ROUNDING_SUM_SIGMAS = 6.0
 CONTACT_FORCE_N = 0.3  # frames above this count as "in contact" for the image check
 IMAGE_MIN_STD = 3.0  # grey levels: a blank or constant image fails
 # Contact moves only the dots under the contact: at least this fraction of the pixels (and 4) must differ
@@ -47,6 +50,8 @@ class IntegrityReport:
     frames: int = 0
     max_force_err_n: float = 0.0
     max_cop_err_mm: float = 0.0
+    max_force_dev_n: float = 0.0  # |stored - recomputed on the stored clouds|: what the 10 um steps changed
+    max_cop_dev_mm: float = 0.0
     contact_frames_checked: int = 0
     failures: list[str] = field(default_factory=list)
 
@@ -66,39 +71,84 @@ def _gray(img) -> np.ndarray:
     return a.mean(axis=-1)
 
 
-def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.ndarray],
-                     tactile: dict | None = None) -> dict[str, np.ndarray]:
-    """|stored - recomputed| force (N) and CoP (mm, max of x/y) per frame and finger, recomputing with
-    ``biotip.read_markers`` on the stored clouds (T, 415, 3). ``tactile``: the dataset's
-    ``meta/dextac_biotip.json`` (reference clouds, gain, threshold); None = today's defaults (reference
-    dome). Shapes (T, 3)."""
+def stored_clouds(columns: dict[str, np.ndarray], tactile: dict | None = None) -> dict[str, np.ndarray]:
+    """{finger: (T, 415, 3) mm, NaN where lost} from a dataset's marker columns (``marker_cloud_key`` and
+    ``marker_valid_key`` per finger) and its ``meta/dextac_biotip.json`` (None: today's reference dome)."""
+    from lerobot_dextac.datasets.schema import decode_marker_cloud
     from lerobot_dextac.tactile import biotip
 
+    refs = (tactile or {}).get("reference_markers_mm") or {}
+    return {f: decode_marker_cloud(columns[marker_cloud_key(f)], columns[marker_valid_key(f)],
+                                   refs[f] if f in refs else biotip.dome_markers()) for f in FINGERS}
+
+
+def _mean_bounds(base: np.ndarray, ambiguous: np.ndarray, fallback: float) -> tuple[float, float]:
+    """Smallest and largest mean of ``base`` plus any subset of ``ambiguous`` (1-D), ``fallback`` being the
+    value when the set is empty (eq. 4 then averages every valid marker). The extremes are means of base plus
+    the k smallest (largest) ambiguous values, so checking every k is exact."""
+    s, n = float(base.sum()), len(base)
+    k = np.arange(len(ambiguous) + 1)
+
+    def means(values):
+        m = (s + np.concatenate([[0.0], np.cumsum(values)])) / np.maximum(n + k, 1)
+        if n == 0:
+            m[0] = fallback
+        return m
+
+    ascending = np.sort(ambiguous)
+    return float(means(ascending).min()), float(means(ascending[::-1]).max())
+
+
+def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.ndarray],
+                     tactile: dict | None = None, position_error_mm: float | None = None) -> dict[str, np.ndarray]:
+    """How far the stored force (N) and CoP (mm, worst of x/y) lie outside what eqs. (2)-(4) can give on
+    the stored clouds (T, 415, 3), each coordinate known to ``position_error_mm`` (default: half the 10 um
+    storage step, plus float32 slack). Zero when consistent; a cloud joined to the wrong frame, or a
+    corrupted force, shows as a positive error. Bounds: a marker within that error of the press threshold
+    may be pressed or not (both counted, exactly); the rounding errors of the pressed markers' z sum stay
+    within ROUNDING_SUM_SIGMAS standard deviations. Also ``force_dev_n``/``cop_dev_mm``: |stored - eqs. (1)-(4)
+    on the stored clouds| as they are, what the storage step actually changed. ``tactile``: the dataset's
+    ``meta/dextac_biotip.json`` (reference clouds, gain, threshold); None = today's defaults (reference
+    dome). Shapes (T, 3)."""
+    from lerobot_dextac.datasets.schema import MARKER_STEP_MM
+    from lerobot_dextac.tactile import biotip
+
+    e = MARKER_STEP_MM / 2 + FLOAT_SLACK_MM if position_error_mm is None else float(position_error_mm)
+    e_norm = e * np.sqrt(3.0)
+    sigma = e / np.sqrt(3.0)  # std of a uniform error of half-width e
     refs = (tactile or {}).get("reference_markers_mm") or {}
     gain = (tactile or {}).get("force_gain_n_per_mm", biotip.FORCE_GAIN_N_PER_MM)
     thr = (tactile or {}).get("press_threshold_mm", biotip.PRESS_THRESHOLD_MM)
     idx = {n: i for i, n in enumerate(names)}
     t = len(state)
-    ef, ec = np.zeros((t, len(FINGERS))), np.zeros((t, len(FINGERS)))
+    out = {k: np.zeros((t, len(FINGERS))) for k in ("force_n", "cop_mm", "force_dev_n", "cop_dev_mm")}
     for j, f in enumerate(FINGERS):
         ref = refs.get(f)
-        ref = biotip.dome_markers() if ref is None else ref
+        ref = biotip.dome_markers() if ref is None else np.asarray(ref, np.float64)
         gain_f = gain.get(f, biotip.FORCE_GAIN_N_PER_MM) if isinstance(gain, dict) else gain
         for r in range(t):
-            stored_f = state[r, idx[f"{f}.force_n"]]
-            stored_c = state[r, [idx[f"{f}.cop_x_mm"], idx[f"{f}.cop_y_mm"]]]
-            best = None
-            # A marker displaced by the press threshold to within float32 rounding can fall on either side
-            # of eq. (2) once stored: accept the reading with the threshold nudged by THRESHOLD_SLACK_MM.
-            for th in (thr, thr - THRESHOLD_SLACK_MM, thr + THRESHOLD_SLACK_MM):
-                reading = biotip.read_markers(clouds[f][r], ref, threshold_mm=th, force_gain_n_per_mm=gain_f)
-                err = (abs(reading.force_n - stored_f), float(np.max(np.abs(reading.cop_mm - stored_c))))
-                if best is None or max(err[0] / FORCE_TOL_N, err[1] / COP_TOL_MM) < max(best[0] / FORCE_TOL_N, best[1] / COP_TOL_MM):
-                    best = err
-                if err[0] <= FORCE_TOL_N and err[1] <= COP_TOL_MM:
-                    break
-            ef[r, j], ec[r, j] = best
-    return {"force_n": ef, "cop_mm": ec}
+            cloud = np.asarray(clouds[f][r], np.float64)
+            stored_f = float(state[r, idx[f"{f}.force_n"]])
+            stored_c = np.array([state[r, idx[f"{f}.cop_x_mm"]], state[r, idx[f"{f}.cop_y_mm"]]], np.float64)
+            reading = biotip.read_markers(cloud, ref, threshold_mm=thr, force_gain_n_per_mm=gain_f)
+            out["force_dev_n"][r, j] = abs(reading.force_n - stored_f)
+            out["cop_dev_mm"][r, j] = float(np.max(np.abs(reading.cop_mm - stored_c)))
+            valid = np.isfinite(cloud).all(axis=-1)
+            norm = np.linalg.norm(np.nan_to_num(cloud - ref), axis=-1)
+            sure = valid & (norm > thr + e_norm)
+            maybe = valid & ~sure & (norm + e_norm > thr)
+            press_z = -np.nan_to_num(cloud[:, 2] - ref[:, 2])  # eq. (3)'s -dP_z: > 0 under compression
+            spread = ROUNDING_SUM_SIGMAS * sigma * np.sqrt(sure.sum())
+            f_lo = press_z[sure].sum() - spread + np.minimum(0.0, press_z[maybe] - e).sum()
+            f_hi = press_z[sure].sum() + spread + np.maximum(0.0, press_z[maybe] + e).sum()
+            out["force_n"][r, j] = max(0.0, gain_f * f_lo - stored_f, stored_f - gain_f * f_hi)
+            err_c = 0.0
+            for axis in (0, 1):
+                x = cloud[:, axis]
+                lo, hi = _mean_bounds(x[sure], x[maybe], float(x[valid].mean()) if valid.any() else 0.0)
+                err_c = max(err_c, lo - e - stored_c[axis], stored_c[axis] - hi - e)
+            out["cop_mm"][r, j] = err_c
+    return out
 
 
 def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_per_episode: int = 3,
@@ -106,11 +156,8 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
     """Run every check; returns a report (``report.ok``, ``report.failures``)."""
     from lerobot.datasets import LeRobotDataset
 
-    from lerobot_dextac.datasets.schema import (
-        decode_marker_cloud,
-        read_biotip_meta,
-        read_episode_log,
-    )
+    from lerobot_dextac.datasets.schema import read_biotip_meta, read_episode_log
+
     root = Path(root)
     ds = LeRobotDataset(repo_id, root=root)
     rep = IntegrityReport(root=str(root), episodes=ds.meta.total_episodes, frames=ds.meta.total_frames)
@@ -119,12 +166,9 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
         fail.append(f"fps {ds.fps}, expected {FPS}")
     names = ds.meta.features["observation.state"]["names"]
     idx = {n: i for i, n in enumerate(names)}
-    marker_keys = [marker_cloud_key(f) for f in FINGERS]
+    marker_keys = [k for f in FINGERS for k in (marker_cloud_key(f), marker_valid_key(f))]
     has_markers = all(k in ds.meta.features for k in marker_keys)
-    valid_keys = [marker_valid_key(f) for f in FINGERS]
-    has_masks = has_markers and all(k in ds.meta.features for k in valid_keys)
     cols = ["episode_index", "frame_index", "timestamp", "observation.state"] + (marker_keys if has_markers else [])
-    cols += valid_keys if has_masks else []
     table = ds.hf_dataset.select_columns(cols).with_format("numpy")
     data = {c: np.asarray(table[c]) for c in cols}
     if len(data["episode_index"]) != rep.frames:
@@ -151,10 +195,10 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
         if not np.allclose(ts, np.arange(len(rows)) / FPS, atol=1e-4):
             fail.append(f"episode {ep}: timestamps are not frame_index/{FPS} s")
         if has_markers:
-            clouds = {f: data[marker_cloud_key(f)][rows] for f in FINGERS}
-            if has_masks:  # lost markers back to NaN, as the readout saw them
-                clouds = {f: decode_marker_cloud(c, data[marker_valid_key(f)][rows]) for f, c in clouds.items()}
+            clouds = stored_clouds({k: data[k][rows] for k in marker_keys}, tactile)
             errs = force_cop_errors(data["observation.state"][rows], names, clouds, tactile)
+            rep.max_force_dev_n = max(rep.max_force_dev_n, float(errs["force_dev_n"].max(initial=0.0)))
+            rep.max_cop_dev_mm = max(rep.max_cop_dev_mm, float(errs["cop_dev_mm"].max(initial=0.0)))
             rep.max_force_err_n = max(rep.max_force_err_n, float(errs["force_n"].max(initial=0.0)))
             rep.max_cop_err_mm = max(rep.max_cop_err_mm, float(errs["cop_mm"].max(initial=0.0)))
             bad = np.flatnonzero((errs["force_n"] > FORCE_TOL_N).any(1) | (errs["cop_mm"] > COP_TOL_MM).any(1))

@@ -8,8 +8,8 @@ in no log is an error naming it: no dataset gets a partial set of clouds.
 
 The columns are added with LeRobot's ``dataset_tools.add_features`` (into a new folder, then swapped in:
 the original is kept until the new one loads), with LeRobot's own per-episode and aggregated stats, in
-the layout ``lerobot-dextac-demos`` writes (``observation.tactile.<finger>_markers_mm`` (415, 3) float32,
-lost markers at their reference, and ``..._markers_valid`` (415,) uint8).
+the layout ``lerobot-dextac-demos`` writes (``observation.tactile.<finger>_markers_disp_10um`` (415, 3) int16
+displacements from the reference cloud, 0 for lost markers, and ``..._markers_valid`` (415,) uint8).
 """
 
 from __future__ import annotations
@@ -20,7 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_dextac.datasets.schema import BIOTIP_META, encode_marker_cloud, marker_features, write_biotip_meta
+from lerobot_dextac.datasets.schema import (
+    BIOTIP_META,
+    encode_marker_cloud,
+    marker_features,
+    read_biotip_meta,
+    write_biotip_meta,
+)
 from lerobot_dextac.features import FINGERS, marker_cloud_key, marker_valid_key
 from lerobot_dextac.robots.gex_dextac.marker_log import find_sessions, read_session
 from lerobot_dextac.tactile.biotip import dome_markers
@@ -65,7 +71,7 @@ def add_markers_from_logs(root: str | Path, log_dirs, repo_id: str = "local/dext
     state = np.asarray(table["observation.state"], dtype=np.float32)
     n = len(ep_index)
     feats = marker_features()
-    clouds = np.zeros((len(FINGERS), n, *feats[marker_cloud_key(FINGERS[0])]["shape"]), np.float32)
+    clouds = np.zeros((len(FINGERS), n, *feats[marker_cloud_key(FINGERS[0])]["shape"]), np.int16)
     valid = np.zeros((len(FINGERS), n, clouds.shape[2]), np.uint8)
     session_states = [rows["state"] for _, _, rows in sessions]
     at, used, tactile = (0, 0), [], None
@@ -151,18 +157,20 @@ def _write_marker_stats(root: Path, values: dict[str, np.ndarray], ep_index: np.
 
 def marker_consistency(root: str | Path, repo_id: str = "local/dextac") -> dict:
     """Largest |stored - recomputed| force (N) and CoP (mm) over every frame, eqs. (3)-(4) recomputed on the
-    stored clouds with the dataset's tactile parameters: a cloud joined to the wrong frame shows here."""
+    stored clouds with the dataset's tactile parameters, beyond what the 10 um storage steps can explain
+    (:func:`..integrity.force_cop_errors`): a cloud joined to the wrong frame shows here."""
     from lerobot.datasets import LeRobotDataset
 
-    from lerobot_dextac.datasets.integrity import COP_TOL_MM, FORCE_TOL_N, force_cop_errors
-    from lerobot_dextac.datasets.schema import decode_marker_cloud, read_biotip_meta
+    from lerobot_dextac.datasets.integrity import COP_TOL_MM, FORCE_TOL_N, force_cop_errors, stored_clouds
 
     ds = LeRobotDataset(repo_id, root=root)
     cols = ["observation.state"] + [k for f in FINGERS for k in (marker_cloud_key(f), marker_valid_key(f))]
     table = ds.hf_dataset.select_columns(cols).with_format("numpy")
-    clouds = {f: decode_marker_cloud(np.asarray(table[marker_cloud_key(f)]), np.asarray(table[marker_valid_key(f)]))
-              for f in FINGERS}
+    tactile = read_biotip_meta(root)
+    clouds = stored_clouds({k: np.asarray(table[k]) for k in cols[1:]}, tactile)
     errs = force_cop_errors(np.asarray(table["observation.state"]), ds.meta.features["observation.state"]["names"],
-                            clouds, read_biotip_meta(root))
+                            clouds, tactile)
     ef, ec = float(errs["force_n"].max(initial=0.0)), float(errs["cop_mm"].max(initial=0.0))
-    return {"max_force_err_n": ef, "max_cop_err_mm": ec, "ok": ef <= FORCE_TOL_N and ec <= COP_TOL_MM}
+    return {"max_force_err_n": ef, "max_cop_err_mm": ec, "ok": ef <= FORCE_TOL_N and ec <= COP_TOL_MM,
+            "max_force_dev_n": float(errs["force_dev_n"].max(initial=0.0)),
+            "max_cop_dev_mm": float(errs["cop_dev_mm"].max(initial=0.0))}

@@ -28,6 +28,12 @@ EPISODES_META = "meta/dextac_episodes.jsonl"  # our sidecar: per-episode seed, s
 # gain, press threshold), so force/CoP can be recomputed from the stored clouds whatever the code says later.
 BIOTIP_META = "meta/dextac_biotip.json"
 
+# Stored marker clouds are displacements from P_i(0) in int16 steps of 10 um: a tenth of the float32 bytes in
+# LeRobot's dictionary-encoded parquet, and well under the tracker's own noise (0.01 mm std per axis,
+# sim/marker_tracking.py): the rounding adds a uniform error of 0.0029 mm std. The step is part of the key's
+# unit ("dxyz_10um"), so a reader needs nothing else.
+MARKER_STEP_MM = 0.01
+
 # LeRobot adds these to every dataset; they are not part of what we compare between schemas.
 DEFAULT_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 
@@ -44,34 +50,41 @@ def hardware_features(fixed_camera_hw=DEFAULT_IMAGE_HW, tactile_hw=DEFAULT_IMAGE
 def marker_features() -> dict:
     feats = {}
     for f in FINGERS:
-        feats[marker_cloud_key(f)] = {"dtype": "float32", "shape": (N_MARKERS, 3), "names": ["marker", "xyz_mm"]}
+        feats[marker_cloud_key(f)] = {"dtype": "int16", "shape": (N_MARKERS, 3), "names": ["marker", "dxyz_10um"]}
         feats[marker_valid_key(f)] = {"dtype": "uint8", "shape": (N_MARKERS,), "names": None}
     return feats
 
 
 def encode_marker_cloud(cloud_mm, reference_mm):
-    """(cloud without NaN, validity mask) for a dataset frame: lost markers (NaN) are stored at their
-    reference position P_i(0) with mask 0, so the stored values stay finite. Works on (..., N, 3)."""
+    """(displacement, validity mask) for a dataset frame: eq. (1)'s dP_i = P_i - P_i(0) in int16 steps of
+    :data:`MARKER_STEP_MM`; a lost marker (NaN) is stored as 0 with mask 0, so stored values stay finite.
+    Works on (..., N, 3)."""
     import numpy as np
 
-    cloud = np.asarray(cloud_mm, dtype=np.float32)
+    cloud = np.asarray(cloud_mm, dtype=np.float64)
     valid = np.isfinite(cloud).all(axis=-1)
-    stored = np.where(valid[..., None], cloud, np.asarray(reference_mm, dtype=np.float32))
-    return stored, valid.astype(np.uint8)
+    steps = np.rint((np.where(valid[..., None], cloud, 0.0) - np.asarray(reference_mm, np.float64)) / MARKER_STEP_MM)
+    steps = np.where(valid[..., None], steps, 0.0)
+    if steps.size and np.abs(steps).max() > np.iinfo(np.int16).max:
+        worst = float(np.abs(steps).max() * MARKER_STEP_MM)
+        raise ValueError(f"a marker moved {worst:.1f} mm from its reference position; stored clouds allow up to "
+                         f"{np.iinfo(np.int16).max * MARKER_STEP_MM:.0f} mm (is the reference cloud the sensor's own?)")
+    return steps.astype(np.int16), valid.astype(np.uint8)
 
 
-def decode_marker_cloud(stored_mm, valid):
-    """The inverse of :func:`encode_marker_cloud`: NaN where the mask says lost. Works on (..., N, 3)."""
+def decode_marker_cloud(stored_steps, valid, reference_mm):
+    """The inverse of :func:`encode_marker_cloud`: marker positions in mm, sensor frame, NaN where the mask
+    says lost; each coordinate within MARKER_STEP_MM / 2 of the tracked one. Works on (..., N, 3)."""
     import numpy as np
 
-    stored = np.asarray(stored_mm, dtype=np.float64)
-    return np.where(np.asarray(valid)[..., None] > 0.5, stored, np.nan)
+    cloud = np.asarray(reference_mm, np.float64) + np.asarray(stored_steps, np.float64) * MARKER_STEP_MM
+    return np.where(np.asarray(valid)[..., None] > 0.5, cloud, np.nan)
 
 
 def dataset_features(fixed_camera_hw=DEFAULT_IMAGE_HW, tactile_hw=DEFAULT_IMAGE_HW, use_videos: bool = True,
                      markers: bool = True) -> dict:
     """Features dict for ``LeRobotDataset.create``: ``observation.state`` (20), ``action`` (20), seven
-    ``observation.images.*`` and, with ``markers``, ``observation.tactile.<finger>_markers_mm`` (415, 3)
+    ``observation.images.*`` and, with ``markers``, ``observation.tactile.<finger>_markers_disp_10um`` (415, 3)
     with its validity mask ``observation.tactile.<finger>_markers_valid`` (415,)."""
     obs, act = hardware_features(fixed_camera_hw, tactile_hw)
     feats = {**hw_to_dataset_features(act, ACTION, use_videos), **hw_to_dataset_features(obs, OBS_STR, use_videos)}

@@ -4,7 +4,7 @@ LeRobotDataset v3 as fast as the simulation runs (no 30 Hz wall-clock wait).
 It drives the very same ``gex_dextac`` robot and ``gex_kinesthetic`` teleoperator that lerobot-record
 uses, in the same order (get_observation -> get_action -> send_action), and builds frames with LeRobot's
 ``build_dataset_frame``, so the columns are those of a lerobot-record dataset plus the three (415, 3)
-marker clouds ``observation.tactile.<finger>_markers_mm``. It takes lerobot-record's ``--dataset.*``
+marker clouds ``observation.tactile.<finger>_markers_disp_10um``. It takes lerobot-record's ``--dataset.*``
 (LeRobot's ``DatasetRecordConfig``: ``repo_id``, ``root``, ``num_episodes``, ``video``, ``rgb_encoder.*``,
 ``push_to_hub``, ``private``, ``tags``, ...); ``{size}`` in ``repo_id``/``root``/``single_task`` is the
 syringe size, one dataset per size (defaults: repo id ``local/dextac_{size}ml``, root

@@ -81,7 +81,7 @@ def log_episode(root: str | Path, episode: int, repo_id: str = "local/dextac", s
             rr.log(f"cop/{f}/x", rr.Scalars(cop[0]))
             rr.log(f"cop/{f}/y", rr.Scalars(cop[1]))
             if has_markers:
-                cloud = decode_marker_cloud(item[marker_cloud_key(f)], item[marker_valid_key(f)])
+                cloud = decode_marker_cloud(item[marker_cloud_key(f)], item[marker_valid_key(f)], refs[f])
                 log_fingertip(TACTILE, f, cloud, refs[f], force, cop)
     rr.send_blueprint(_blueprint(ds, has_markers))
     rr.disconnect()  # flush the file sink

@@ -84,18 +84,21 @@ def test_integrity_detects_bad_data(demo_root):
     from lerobot.datasets import LeRobotDataset
 
     ds = LeRobotDataset("local/dextac_30ml", root=demo_root)
-    tab = ds.hf_dataset.select_columns(["observation.state"] + [marker_cloud_key(f) for f in FINGERS]).with_format("numpy")
+    keys = [k for f in FINGERS for k in (marker_cloud_key(f), marker_valid_key(f))]
+    tab = ds.hf_dataset.select_columns(["observation.state"] + keys).with_format("numpy")
     state = np.asarray(tab["observation.state"][:FRAMES]).copy()
-    clouds = {f: np.asarray(tab[marker_cloud_key(f)][:FRAMES]) for f in FINGERS}
+    tactile = schema.read_biotip_meta(demo_root)
+    clouds = integrity.stored_clouds({k: np.asarray(tab[k][:FRAMES]) for k in keys}, tactile)
     names = list(STATE_KEYS)
-    assert integrity.force_cop_errors(state, names, clouds)["force_n"].max() < integrity.FORCE_TOL_N
+    errs = integrity.force_cop_errors(state, names, clouds, tactile)
+    assert errs["force_n"].max() < integrity.FORCE_TOL_N and errs["cop_mm"].max() < integrity.COP_TOL_MM
+    assert 0 < errs["force_dev_n"].max() < 0.05  # the 10 um steps change eq. (3) a little, never a lot
     state[5, names.index("thumb.force_n")] += 0.2
     state[7, names.index("middle.cop_y_mm")] -= 1.0
-    errs = integrity.force_cop_errors(state, names, clouds)
-    assert errs["force_n"][5, 0] == pytest.approx(0.2, abs=1e-4)
-    # The checker takes the best of the press-threshold variants (float32 slack), which can explain a
-    # little of a corruption; a 1 mm error must still stand far above the tolerance.
-    assert errs["cop_mm"][7, 2] > 50 * integrity.COP_TOL_MM
+    errs = integrity.force_cop_errors(state, names, clouds, tactile)
+    # What the rounding can explain is taken off (worst case: up to a few tenths of a mm of CoP where
+    # markers sit on the press threshold); most of a 0.2 N / 1 mm corruption must still show.
+    assert errs["force_n"][5, 0] > 0.15 and errs["cop_mm"][7, 2] > 0.5
     rep = integrity.check_dataset(demo_root, "local/dextac_30ml", expected_frames={0: FRAMES + 1, 1: FRAMES})
     assert any("recording log says" in f for f in rep.failures)
 
@@ -104,7 +107,7 @@ def test_card_lists_features_with_units(demo_root):
     text = (demo_root / "README.md").read_text()
     assert "task_categories:" in text and "LeRobot" in text
     for needle in ("`observation.state`", "`thumb.force_n` | N", "`joint1.pos` | rad", "`index.cop_x_mm` | mm",
-                   "`observation.tactile.middle_markers_mm`", "observation.images.index_tactile_right", "Sensor frame".lower()):
+                   "`observation.tactile.middle_markers_disp_10um`", "observation.images.index_tactile_right", "Sensor frame".lower()):
         assert needle.lower() in text.lower(), needle
 
 

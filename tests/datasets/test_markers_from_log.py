@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from lerobot_dextac.datasets.markers_from_log import MarkerLogError, add_markers_from_logs
-from lerobot_dextac.datasets.schema import read_biotip_meta
+from lerobot_dextac.datasets.schema import MARKER_STEP_MM, decode_marker_cloud, read_biotip_meta
 from lerobot_dextac.features import FINGERS, STATE_KEYS, marker_cloud_key, marker_valid_key
 from lerobot_dextac.robots.gex_dextac.marker_log import MarkerLogWriter, read_session
 from lerobot_dextac.tactile.biotip import N_MARKERS, dome_markers
@@ -72,8 +72,10 @@ def test_clouds_join_the_frames_they_were_observed_with(tmp_path):
         want = np.stack([c[f] for c in expected])
         lost = np.isnan(want).any(-1)
         np.testing.assert_array_equal(valid, (~lost).astype(np.uint8))
-        np.testing.assert_array_equal(got[~lost], want[~lost])
-        np.testing.assert_allclose(got[lost], np.broadcast_to(REF[f], want.shape)[lost], atol=1e-6)  # at P_i(0)
+        assert ds.meta.features[marker_cloud_key(f)]["dtype"] == "int16" and not got[lost].any()  # a lost marker: displacement 0
+        cloud = decode_marker_cloud(got, valid, read_biotip_meta(root)["reference_markers_mm"][f])
+        assert np.isnan(cloud[lost]).all()
+        assert np.abs(cloud[~lost] - want[~lost]).max() <= MARKER_STEP_MM / 2 + 1e-5  # the 10 um rounding only
     assert all(marker_cloud_key(f) in ds.meta.stats and marker_valid_key(f) in ds.meta.stats for f in FINGERS)
     np.testing.assert_allclose(read_biotip_meta(root)["reference_markers_mm"]["index"], REF["index"], atol=1e-6)
     assert add_markers_from_logs(root, [tmp_path / "logs"])["added"] is False  # idempotent

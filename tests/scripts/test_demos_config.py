@@ -49,4 +49,4 @@ def test_push_to_hub_uses_lerobots_upload_with_our_card(tmp_path, monkeypatch):
                        "--dataset.private=true", "--dataset.tags=[sim]"]) == 0
     (repo_id, kw), = pushed
     assert repo_id == "me/dextac_30ml" and kw["private"] is True and {"dextac", "sim"} <= set(kw["tags"])
-    assert "observation.tactile.thumb_markers_mm" in kw["dataset_description"]  # our feature table
+    assert "observation.tactile.thumb_markers_disp_10um" in kw["dataset_description"]  # our feature table

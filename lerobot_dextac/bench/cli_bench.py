@@ -9,12 +9,15 @@ batch / (updt_s + data_s), median over the steps after the first two (warm-up).
 ``--eval CKPT``: ``lerobot-eval`` of a trained policy on ``dextac_syringe`` at each ``--eval-batch-sizes``
 value with sync and async vector envs (batch 1 is always sync in LeRobot). Trials per minute are over
 the whole command: start-up, the first chunk's compile and the video writing included, which is what a
-user waits for.
+user waits for. Then, per ``--eval-processes`` value P, the same trials split by seed range over P
+``lerobot-eval`` processes side by side (batch 1 each) and merged with ``lerobot-dextac-merge-eval``,
+timed over the whole, and whether every seed's outcome equals the one-process batch-1 run's.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import statistics
@@ -39,6 +42,8 @@ def add_cli_bench_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--eval-batch-sizes", type=int, nargs="+", default=[1, 2, 4])
     g.add_argument("--eval-episodes", type=int, default=8, help="trials per setting")
     g.add_argument("--eval-syringe-ml", type=int, default=30)
+    g.add_argument("--eval-processes", type=int, nargs="*", default=[2],
+                   help="also split the trials over this many side-by-side processes (seed ranges), merged")
 
 
 def _env() -> dict:
@@ -87,16 +92,45 @@ def run_train_e2e_bench(args) -> dict:
     return out
 
 
+def _eval_cmd(args, batch: int, use_async: bool, out: Path, seed: int = 1000, n: int | None = None) -> list[str]:
+    return [sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={args.eval}",
+            "--policy.device=cpu", "--env.type=dextac_syringe", f"--env.syringe_ml={args.eval_syringe_ml}",
+            f"--eval.n_episodes={n or args.eval_episodes}", f"--eval.batch_size={batch}",
+            f"--eval.use_async_envs={str(use_async).lower()}", f"--seed={seed}", f"--output_dir={out}"]
+
+
 def _eval_once(args, batch: int, use_async: bool, out: Path) -> dict:
-    cmd = [sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={args.eval}",
-           "--policy.device=cpu", "--env.type=dextac_syringe", f"--env.syringe_ml={args.eval_syringe_ml}",
-           f"--eval.n_episodes={args.eval_episodes}", f"--eval.batch_size={batch}",
-           f"--eval.use_async_envs={str(use_async).lower()}", "--seed=1000", f"--output_dir={out}"]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=7200)
+    proc = subprocess.run(_eval_cmd(args, batch, use_async, out), capture_output=True, text=True, env=_env(),
+                          timeout=7200)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(f"lerobot-eval failed:\n{(proc.stdout + proc.stderr)[-4000:]}")
+    return {"wall_s": wall, "trials_per_min": 60.0 * args.eval_episodes / wall}
+
+
+def _outcomes(out: Path) -> dict[int, str]:
+    from lerobot_dextac.envs.eval_merge import outcome_records
+
+    n = json.loads((out / "eval_info.json").read_text())["overall"]["n_episodes"]
+    return {r["seed"]: r["outcome"] for r in outcome_records(out)[:n]}
+
+
+def _eval_split(args, processes: int, out: Path) -> dict:
+    """The trials over ``processes`` side-by-side lerobot-eval runs (seed ranges, batch 1), merged."""
+    from lerobot_dextac.envs.eval_merge import merge_eval_outputs
+    from lerobot_dextac.seed_ranges import split_seeds
+
+    ranges = split_seeds(1000, args.eval_episodes, processes)
+    parts = [out / f"seed{s}" for s, _ in ranges]
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen(_eval_cmd(args, 1, False, p, s, n), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True, env=_env()) for (s, n), p in zip(ranges, parts)]
+    errors = [p.communicate()[1] for p in procs]
+    if any(p.returncode for p in procs):
+        raise RuntimeError("lerobot-eval part failed:\n" + "\n".join(e[-2000:] for e in errors))
+    merge_eval_outputs(parts, out / "merged")
+    wall = time.perf_counter() - t0
     return {"wall_s": wall, "trials_per_min": 60.0 * args.eval_episodes / wall}
 
 
@@ -113,6 +147,16 @@ def run_eval_bench(args) -> dict:
                     out[f"{name}.{k}"] = v
                 if best is None or r["trials_per_min"] > best[1]:
                     best = (name, r["trials_per_min"])
+        for processes in args.eval_processes:
+            name = f"eval.processes{processes}.batch1"
+            r = _eval_split(args, processes, Path(tmp) / name)
+            for k, v in r.items():
+                out[f"{name}.{k}"] = v
+            if 1 in args.eval_batch_sizes:
+                out[f"{name}.same_outcomes_as_one_process"] = (
+                    _outcomes(Path(tmp) / name / "merged") == _outcomes(Path(tmp) / "eval.batch1.sync"))
+            if r["trials_per_min"] > best[1]:
+                best = (name, r["trials_per_min"])
     out["eval.fastest"] = best[0]
     out["eval.load_avg_1min_after"] = os.getloadavg()[0]
     return out

@@ -91,6 +91,26 @@ class Stage:
                              + "\n  ".join(tail) + f"\n(full log: {log})")
 
 
+    def sh_side_by_side(self, cmds: list[list[str]], logs: list[Path]) -> None:
+        """Run the commands at once (one process each, output to its own log) and wait for all; any
+        non-zero exit fails the stage, naming the command."""
+        self.commands.extend(cmds)
+        procs = []
+        for cmd, log in zip(cmds, logs, strict=True):
+            fh = open(log, "a")
+            fh.write(f"$ {' '.join(cmd)}\n")
+            fh.flush()
+            procs.append((cmd, log, fh, subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)))
+        failed = []
+        for cmd, log, fh, proc in procs:
+            rc = proc.wait()
+            fh.close()
+            if rc != 0:
+                failed.append(f"exit {rc}: {' '.join(cmd)} (log: {log})")
+        if failed:
+            raise StageError(f"stage {self.name}: {len(failed)} of {len(cmds)} commands failed:\n  " + "\n  ".join(failed))
+
+
 def read_record(stage_dir: Path) -> dict | None:
     try:
         return json.loads((stage_dir / STAGE_FILE).read_text())

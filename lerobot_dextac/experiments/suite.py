@@ -121,8 +121,13 @@ def eval_sizes(suite: str) -> list[int]:
             "all": [*TRAIN_SIZES_ML, ZERO_SHOT_SIZE_ML]}[suite]
 
 
-def build_stages(suite: str, scale_name: str, out: Path) -> list[Stage]:
-    """Every stage of one run, in order (each stage's config holds the hashes of those it reads)."""
+def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> list[Stage]:
+    """Every stage of one run, in order (each stage's config holds the hashes of those it reads).
+    ``workers``: processes per demos and eval stage, each taking a range of the seeds (the demos merged
+    with LeRobot's aggregate, the evals with :func:`..envs.eval_merge.merge_eval_outputs`). Not in any
+    stage's hash: every episode depends on its seed alone, so the outputs do not depend on it."""
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; allowed: {', '.join(SUITES)}")
     if scale_name not in SCALES:
@@ -142,7 +147,8 @@ def build_stages(suite: str, scale_name: str, out: Path) -> list[Stage]:
         def run_demos(d: Path, st: Stage, size=size, seeds=seeds):
             h, w = scale.image_hw
             cmd = [_bin("lerobot-dextac-demos"), f"--sizes=[{size}]", f"--dataset.num_episodes={len(seeds)}",
-                   f"--dataset.root={d / f'dextac_{size}ml'}", f"--seed={seeds[0]}", f"--image_hw=[{h},{w}]"]
+                   f"--dataset.root={d / f'dextac_{size}ml'}", f"--seed={seeds[0]}", f"--image_hw=[{h},{w}]",
+                   f"--workers={workers}"]
             if scale.demo_max_frames is not None:
                 cmd += [f"--max_frames={scale.demo_max_frames}"]
             st.sh(cmd, d / "log.txt")
@@ -225,16 +231,30 @@ def build_stages(suite: str, scale_name: str, out: Path) -> list[Stage]:
             cfg = {**common, "input": train.hash, "policy": asdict(policy), "size_ml": size, "seeds": seeds}
 
             def run_eval(d: Path, st: Stage, policy=policy, size=size, seeds=seeds, network=policy.network):
+                from lerobot_dextac.envs.eval_merge import merge_eval_outputs
+                from lerobot_dextac.seed_ranges import split_seeds
+
                 ckpt = out / f"train_{network}" / "train" / "checkpoints" / f"{scale.train_steps:06d}" / "pretrained_model"
-                cmd = [_bin("lerobot-eval"), f"--policy.path={ckpt}", "--policy.device=cpu",
-                       f"--policy.compile_inference={str(scale.compile_inference).lower()}",
-                       "--env.type=dextac_syringe", f"--env.syringe_ml={size}", f"--env.controller={policy.controller}",
-                       f"--env.observation_height={scale.image_hw[0]}", f"--env.observation_width={scale.image_hw[1]}",
-                       f"--env.tactile_height={scale.image_hw[0]}", f"--env.tactile_width={scale.image_hw[1]}",
-                       f"--env.episode_length_s={scale.episode_length_s}", f"--eval.n_episodes={len(seeds)}",
-                       f"--eval.batch_size={min(scale.eval_batch_size, len(seeds))}", f"--seed={seeds[0]}",
-                       f"--output_dir={d / 'eval'}"]
-                st.sh(cmd, d / "log.txt")
+                base = [_bin("lerobot-eval"), f"--policy.path={ckpt}", "--policy.device=cpu",
+                        f"--policy.compile_inference={str(scale.compile_inference).lower()}",
+                        "--env.type=dextac_syringe", f"--env.syringe_ml={size}", f"--env.controller={policy.controller}",
+                        f"--env.observation_height={scale.image_hw[0]}", f"--env.observation_width={scale.image_hw[1]}",
+                        f"--env.tactile_height={scale.image_hw[0]}", f"--env.tactile_width={scale.image_hw[1]}",
+                        f"--env.episode_length_s={scale.episode_length_s}"]
+
+                def part(seed: int, n: int, output_dir: Path) -> list[str]:
+                    return base + [f"--eval.n_episodes={n}", f"--eval.batch_size={min(scale.eval_batch_size, n)}",
+                                   f"--seed={seed}", f"--output_dir={output_dir}"]
+
+                ranges = split_seeds(seeds[0], len(seeds), workers)
+                if len(ranges) == 1:
+                    st.sh(part(seeds[0], len(seeds), d / "eval"), d / "log.txt")
+                    return
+                dirs = [d / "parts" / f"seed{s}" for s, _ in ranges]
+                st.sh_side_by_side([part(s, n, o) for (s, n), o in zip(ranges, dirs)],
+                                   [d / f"log_seed{s}.txt" for s, _ in ranges])
+                merge_eval_outputs(dirs, d / "eval")
+                st.commands.append(["lerobot-dextac-merge-eval", f"--output_dir={d / 'eval'}", *map(str, dirs)])
 
             def check_eval(d: Path, seeds=seeds):
                 records = read_outcomes(d)

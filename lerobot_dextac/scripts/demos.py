@@ -200,6 +200,7 @@ def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dic
 
     from lerobot_dextac.datasets.card import write_card
     from lerobot_dextac.lerobot_compat import aggregate_datasets  # LeRobot's, arrays kept (see there)
+    from lerobot_dextac.seed_ranges import split_seeds
 
     repo_id, root, task = cfg.target(size_ml)
     episodes = cfg.dataset.num_episodes
@@ -210,10 +211,9 @@ def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dic
     if parts_dir.exists():
         raise FileExistsError(f"{parts_dir} holds the parts of an earlier parallel run: merge or remove it first")
     parts_dir.mkdir(parents=True)
-    counts = [episodes // workers + (i < episodes % workers) for i in range(workers)]
     t0 = time.perf_counter()
-    procs, part_roots, first = [], [], cfg.seed
-    for i, n in enumerate(c for c in counts if c):
+    procs, part_roots = [], []
+    for i, (first, n) in enumerate(split_seeds(cfg.seed, episodes, workers)):
         part = parts_dir / f"part{i}"
         part_cfg = dataclasses.replace(
             cfg, sizes=[size_ml], seed=first, workers=1, resume=False,
@@ -225,7 +225,6 @@ def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dic
         cmd = [sys.executable, "-m", "lerobot_dextac.scripts.demos", f"--config_path={cfg_path}"]
         procs.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL))
         part_roots.append(part)
-        first += n
     try:
         codes = [p.wait() for p in procs]
     except BaseException:

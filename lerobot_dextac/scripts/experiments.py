@@ -31,11 +31,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scale", choices=list(SCALES), default="smoke",
                    help="smoke (minutes, checks the pipeline), small, or paper (the paper's counts)")
     p.add_argument("--out", required=True, help="run folder (created; rerun with the same folder to resume)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes per demos and eval stage, each on a range of the seeds (same results)")
     args = p.parse_args(argv)
+    if args.workers < 1:
+        p.error(f"--workers must be >= 1, got {args.workers}")
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     out = Path(args.out).resolve()
-    stages = build_stages(args.suite, args.scale, out)
+    stages = build_stages(args.suite, args.scale, out, workers=args.workers)
     try:
         records = Runner(out, stages, log=lambda m: print(m, flush=True)).run()
     except StageError as err:

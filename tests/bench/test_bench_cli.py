@@ -61,4 +61,7 @@ def test_eval_bench_times_lerobot_eval_per_batch_size(tmp_path):
     for name in ("eval.batch1.sync", "eval.batch2.sync", "eval.batch2.async"):
         assert res[f"{name}.trials_per_min"] > 0
     assert "eval.batch1.async" not in res  # LeRobot runs batch 1 in a sync env anyway
-    assert res["eval.fastest"] in ("eval.batch1.sync", "eval.batch2.sync", "eval.batch2.async")
+    # The two seeds as two side-by-side processes, merged: each seed's outcome as in one process.
+    assert res["eval.processes2.batch1.trials_per_min"] > 0
+    assert res["eval.processes2.batch1.same_outcomes_as_one_process"] is True
+    assert res["eval.fastest"] in ("eval.batch1.sync", "eval.batch2.sync", "eval.batch2.async", "eval.processes2.batch1")

@@ -103,3 +103,21 @@ def test_lerobot_eval_cli_with_replay_policy_then_report(checkpoint, tmp_path):
     assert summary["n_episodes"] == 2 and summary["controller"] == "force_cop"
     assert summary["success_rate_pc"] == pytest.approx(group["pc_success"])
     assert "30 mL F/P/S" in text
+
+    # The same two seeds as two processes side by side (one seed each), merged: the same per-seed result.
+    parts = [tmp_path / f"part{s}" for s in (1000, 1001)]
+    base = [c for c in cmd if not c.startswith(("--eval.", "--output_dir"))] + ["--eval.n_episodes=1",
+                                                                               "--eval.batch_size=1"]
+    procs = [subprocess.Popen(base + [f"--seed={s}", f"--output_dir={p}"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True, env=env) for s, p in zip((1000, 1001), parts)]
+    for p in procs:
+        assert p.wait(timeout=300) == 0, p.stderr.read()[-3000:]
+    merge = subprocess.run([str(Path(sys.executable).with_name("lerobot-dextac-merge-eval")), *map(str, parts),
+                            f"--output_dir={tmp_path / 'merged'}"], capture_output=True, text=True, timeout=120)
+    assert merge.returncode == 0, merge.stderr[-3000:]
+    merged = json.loads((tmp_path / "merged" / "eval_info.json").read_text())
+    assert merged["per_task"][0]["metrics"]["max_rewards"] == info["per_task"][0]["metrics"]["max_rewards"]
+    assert merged["per_group"]["dextac_syringe_30ml"]["pc_success"] == group["pc_success"]
+    by_seed = {r["seed"]: r for r in records}
+    for r in (json.loads(x) for x in (tmp_path / "merged" / "dextac_outcomes" / "merged.jsonl").read_text().splitlines()):
+        assert (r["outcome"], r["first_action"]) == (by_seed[r["seed"]]["outcome"], by_seed[r["seed"]]["first_action"])

@@ -34,6 +34,50 @@ def test_paper_plan_follows_the_paper_and_keeps_seeds_apart(tmp_path):
         build_stages("tables", "paper", tmp_path)
 
 
+def test_workers_split_an_eval_stage_by_seed_range_and_merge_it(tmp_path, monkeypatch):
+    """--workers 2: the eval stage runs one lerobot-eval per seed range side by side (faked here: each
+    writes what lerobot-eval and the env write), then merges them into the stage's eval/ folder; the
+    stage hashes do not change."""
+    from lerobot_dextac.experiments.stages import Stage
+
+    one = {s.name: s for s in build_stages("all", "small", tmp_path)}
+    stages = {s.name: s for s in build_stages("all", "small", tmp_path, workers=2)}
+    assert {n: s.hash for n, s in stages.items()} == {n: s.hash for n, s in one.items()}
+    shells = []
+    monkeypatch.setattr(Stage, "sh", lambda self, cmd, log, cwd=None: shells.append(cmd))
+    stages["demos_30ml"].run(tmp_path, stages["demos_30ml"])
+    assert "--workers=2" in shells[0]  # the demos split their seeds themselves (lerobot-dextac-demos --workers)
+    ran = []
+
+    def fake_side_by_side(self, cmds, logs):
+        for cmd in cmds:
+            args = dict(a[2:].split("=", 1) for a in cmd if a.startswith("--") and "=" in a)
+            seed, n, out = int(args["seed"]), int(args["eval.n_episodes"]), tmp_path / args["output_dir"]
+            ran.append((seed, n))
+            (out / "dextac_outcomes").mkdir(parents=True)
+            rewards = [1.0 if s % 2 else 0.5 for s in range(seed, seed + n)]
+            (out / "eval_info.json").write_text(json.dumps({
+                "per_task": [{"task_group": "dextac_syringe_30ml", "task_id": 0, "metrics": {
+                    "sum_rewards": rewards, "max_rewards": rewards, "successes": [r == 1.0 for r in rewards],
+                    "video_paths": [], "predicted_video_paths": []}}],
+                "per_group": {}, "overall": {"n_episodes": n, "eval_s": 1.0}}))
+            (out / "dextac_outcomes" / "e.jsonl").write_text("".join(
+                json.dumps({"seed": s, "outcome": "success" if s % 2 else "partial"}) + "\n" for s in range(seed, seed + n)))
+
+    monkeypatch.setattr(Stage, "sh_side_by_side", fake_side_by_side)
+    st = stages["eval_dextac_30ml"]
+    d = tmp_path / st.name
+    d.mkdir()
+    st.run(d, st)
+    assert ran == [(st.seeds[0], 3), (st.seeds[3], 2)]  # 5 trials: ranges of 3 and 2
+    assert st.check(d) == ""
+    info = json.loads((d / "eval" / "eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 5 and [p["seeds"] for p in info["dextac_parts"]] == [st.seeds[:3], st.seeds[3:]]
+    assert "lerobot-dextac-merge-eval" in st.commands[-1][0]
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        build_stages("all", "small", tmp_path, workers=0)
+
+
 @pytest.mark.slow
 def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     """Every stage runs with LeRobot's own commands and writes well-formed outputs; a rerun reuses them,

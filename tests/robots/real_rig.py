@@ -73,7 +73,7 @@ def write_calibrations(cal_dir, config, hand):
 
 
 class Rig:
-    """One fake GX11 with BioTip cameras; ``bus_factory`` / ``camera_factory`` plug into RealHandBackend."""
+    """One fake GX11 with BioTip cameras; ``bus_factory`` / ``make_cameras`` plug into RealHandBackend."""
 
     def __init__(self, cal_dir):
         self.hand = FakeDynamixelHand()
@@ -87,16 +87,16 @@ class Rig:
         attach_fake_port(bus, self.hand)
         return bus
 
-    def camera_factory(self, cfgs):
+    def make_cameras(self, config):
+        """Stands in for ``real_backend.make_hand_cameras``: rendered cameras keyed like ``config.cameras``."""
         cams = {}
-        for key, cfg in cfgs.items():
+        for key, cfg in config.cameras.items():
             if key == FIXED_CAMERA:
                 cams[key] = RenderedCamera("fixed", cfg, self.scene)
                 continue
-            # Which finger: default device indices 1+2k / 2+2k; 9 is the side-by-side test device.
-            idx = int(cfg.index_or_path)
-            finger = "middle" if idx == 9 else FINGERS[(idx - 1) // 2]
-            cams[key] = RenderedCamera(f"{finger}.{key}", cfg, self.scene, finger, key)
+            finger, rest = key.split("_", 1)  # <finger>_tactile_<side>, or <finger>_tactile (side by side)
+            side = rest.rsplit("_", 1)[1] if rest.count("_") else "side_by_side"
+            cams[key] = RenderedCamera(f"{finger}.{side}", cfg, self.scene, finger, side)
         return cams
 
     def config_for_robot(self) -> RealHandConfig:
@@ -105,7 +105,7 @@ class Rig:
 
     def make(self, **overrides) -> RealHandBackend:
         cfg = RealBackendConfig(**{**self.config.__dict__, **overrides})
-        return RealHandBackend(cfg, bus_factory=self.bus_factory, camera_factory=self.camera_factory)
+        return RealHandBackend(cfg, bus_factory=self.bus_factory, cameras=self.make_cameras(cfg))
 
     def set_joint_angles(self, q):
         set_joint_angles(self.hand, self.calib, q)

@@ -56,8 +56,8 @@ def test_every_real_hand_field_is_settable_from_the_command_line():
     assert (real.port, real.baudrate) == ("/dev/ttyACM3", 57600)
     assert real.motor_ids == tuple(range(11, 0, -1)) and real.joint_directions[0] == real.joint_directions[-1] == -1.0
     assert (real.cameras["fixed_rgb"].width, real.cameras["fixed_rgb"].fps) == (320, 15)
-    assert real.fingertip_cameras("index")["right"].index_or_path == 13
-    assert real.fingertip_cameras("index")["left"].index_or_path == 3  # from the file
+    assert real.cameras[real.fingertip_cameras("index")["right"]].index_or_path == 13
+    assert real.cameras[real.fingertip_cameras("index")["left"]].index_or_path == 3  # from the file
     assert real.sensor_ids["index"] == "s2" and real.biotip_calibration_files == {"middle": "/tmp/m.json"}
     assert (real.camera_timeout_ms, real.max_missed_frames, real.min_valid_fraction, real.bus_retries) == (150, 4, 0.7, 3)
     assert real.check_hardware_errors is False

@@ -325,7 +325,7 @@ def test_real_backend_gets_our_fields(tmp_path):
     backend = robot._make_backend()  # builds the config only; nothing is opened
     assert backend.config.port == "/dev/ttyFAKE9" and backend.config.baudrate == 57600
     assert backend.config.motor_ids == tuple(range(21, 32)) and backend.config.joint_directions[0] == -1.0
-    assert str(backend.config.fingertip_cameras("thumb")["left"].index_or_path) == "/dev/video9"
+    assert str(backend.config.cameras[backend.config.fingertip_cameras("thumb")["left"]].index_or_path) == "/dev/video9"
     # LeRobot's own calibration path (Robot.calibration_fpath, id defaulting to the world id).
     assert backend.config.motor_calibration_path() == robot.calibration_fpath == tmp_path / "gx11.json"
     assert backend.config.stereo_calibration_path("index") == tmp_path / "biotip" / "i7.json"

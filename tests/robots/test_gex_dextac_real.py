@@ -30,7 +30,7 @@ def robot_on(real_rig, tmp_path, monkeypatch):
     from lerobot.robots import make_robot_from_config
 
     monkeypatch.setattr(real_backend, "_default_bus_factory", real_rig.bus_factory)
-    monkeypatch.setattr(real_backend, "_default_camera_factory", real_rig.camera_factory)
+    monkeypatch.setattr(real_backend, "make_hand_cameras", real_rig.make_cameras)
     made = []
 
     def make(mode="deployment", connect=True, **kw):
@@ -56,6 +56,18 @@ def _action(q, force_n=1.0):
     for f in FINGERS:
         a.update({f"{f}.force_n": force_n, f"{f}.cop_x_mm": 0.0, f"{f}.cop_y_mm": 0.0})
     return {k: a[k] for k in ACTION_KEYS}
+
+
+def test_cameras_are_lerobot_camera_objects_like_any_robots(real_rig, robot_on):
+    """robot.cameras holds the seven cameras before connect (lerobot-record sizes its image writers from
+    it, as for any robot); connect opens those same objects."""
+    robot = robot_on(connect=False)
+    assert set(robot.cameras) == set(robot.config.real.cameras) and len(robot.cameras) == 7
+    assert not any(c.is_connected for c in robot.cameras.values())
+    robot.connect()
+    assert all(c.is_connected for c in robot.cameras.values())
+    assert robot.backend.fixed_camera is robot.cameras["fixed_rgb"]
+    assert robot.backend.fingertips["index"].cameras["left"] is robot.cameras["index_tactile_left"]
 
 
 def test_teaching_then_deployment_end_to_end(real_rig, robot_on):

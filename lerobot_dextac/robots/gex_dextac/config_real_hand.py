@@ -78,11 +78,11 @@ class RealHandConfig:
     # bit, so an overloaded or overheated motor (which switches itself off) is seen only this way.
     check_hardware_errors: bool = True
 
-    def fingertip_cameras(self, finger: str) -> dict[str, CameraConfig]:
-        """{"left": cfg, "right": cfg} or {"side_by_side": cfg} of one fingertip."""
+    def fingertip_cameras(self, finger: str) -> dict[str, str]:
+        """{"left": name, "right": name} or {"side_by_side": name}: one fingertip's keys in ``cameras``."""
         if side_by_side_camera(finger) in self.cameras:
-            return {"side_by_side": self.cameras[side_by_side_camera(finger)]}
-        return {side: self.cameras[tactile_camera(finger, side)] for side in STEREO_SIDES}
+            return {"side_by_side": side_by_side_camera(finger)}
+        return {side: tactile_camera(finger, side) for side in STEREO_SIDES}
 
     def validate(self) -> None:
         """ValueError naming the bad value and what is allowed."""

@@ -57,11 +57,9 @@ class GexDextac(Robot):
         self.config = config
         self.backend = None
         self.world: sim_backend.SharedWorld | None = None
-        # The hand's images do not come from LeRobot Camera objects (the backend renders or grabs them);
-        # lerobot-record only takes len() of this; 0 makes it write images in the record loop's thread
-        # instead of starting 4 writer threads per camera (28 threads; on 2 cores 2 writer threads were no
-        # faster than none, docs/recording.md).
-        self.cameras: dict = {}
+        # LeRobot's convention: the camera objects, built unconnected (the backend connects them). The
+        # simulation renders its images and has none, so lerobot-record writes them in its loop thread.
+        self.cameras: dict = self._make_cameras()
         self._lower: np.ndarray | None = None
         self._upper: np.ndarray | None = None
         self._last_joints: np.ndarray | None = None
@@ -136,6 +134,13 @@ class GexDextac(Robot):
         logger.info("%s connected (backend=%s, mode=%s, world_id=%s)", self, self.config.backend,
                     self.config.mode, self.config.world_id)
 
+    def _make_cameras(self) -> dict:
+        if self.config.backend != "real":
+            return {}
+        from lerobot_dextac.robots.gex_dextac import real_backend
+
+        return real_backend.make_hand_cameras(self.config.real)
+
     def _make_backend(self):
         cfg = self.config
         if cfg.backend == "sim":
@@ -161,7 +166,7 @@ class GexDextac(Robot):
         shared = {"fixed_camera_hw": cfg.fixed_camera_hw, "tactile_hw": cfg.tactile_hw, "fps": cfg.fps,
                   "teaching": cfg.mode == "teaching", "motor_settings": cfg.servo,
                   "calibration_fpath": str(self.calibration_fpath)}
-        return real_backend.RealHandBackend(real_backend.RealBackendConfig(**wiring, **shared))
+        return real_backend.RealHandBackend(real_backend.RealBackendConfig(**wiring, **shared), cameras=self.cameras)
 
     def _open_marker_log(self, params: dict) -> None:
         from lerobot_dextac.robots.gex_dextac import marker_log

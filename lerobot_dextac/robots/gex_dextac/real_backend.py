@@ -138,19 +138,21 @@ class _Fingertip:
 class RealHandBackend:
     """:class:`~lerobot_dextac.robots.gex_dextac.backend.HandBackend` over the real hardware.
 
-    ``bus_factory(config) -> DynamixelMotorsBus`` and ``camera_factory(dict[str, CameraConfig]) ->
-    dict[str, Camera]`` default to LeRobot's; tests inject a fake serial port and rendered cameras.
+    ``bus_factory(config) -> DynamixelMotorsBus`` defaults to LeRobot's; ``cameras`` are LeRobot
+    ``Camera`` objects keyed like ``config.cameras`` (the robot's ``cameras``, built unconnected as every
+    LeRobot robot builds them), else made here with LeRobot's ``make_cameras_from_configs``; tests inject a
+    fake serial port and rendered cameras.
 
     Without a motor calibration file, :meth:`connect` opens the motors only (torque off) so that
     :meth:`calibrate` can run (the ``lerobot-calibrate`` flow); reading state and deployment refuse
     until the hand is calibrated.
     """
 
-    def __init__(self, config: RealBackendConfig, *, bus_factory=None, camera_factory=None):
+    def __init__(self, config: RealBackendConfig, *, bus_factory=None, cameras: dict | None = None):
         config.validate()
         self.config = config
         self._bus_factory = bus_factory or _default_bus_factory
-        self._camera_factory = camera_factory or _default_camera_factory
+        self._cameras = cameras
         self.bus = None
         self.fingertips: dict[str, _Fingertip] = {}
         self.fixed_camera = None
@@ -249,8 +251,10 @@ class RealHandBackend:
     def _open_cameras(self) -> None:
         from lerobot_dextac.tactile.stereo import BioTipTracker, StereoCalibration, TrackerConfig
 
+        if self._cameras is None:
+            self._cameras = make_hand_cameras(self.config)
         if FIXED_CAMERA in self.config.cameras:
-            cam = self._camera_factory({FIXED_CAMERA: self.config.cameras[FIXED_CAMERA]})[FIXED_CAMERA]
+            cam = self._cameras[FIXED_CAMERA]
             self.fixed_camera = cam
             try:
                 cam.connect()
@@ -260,7 +264,7 @@ class RealHandBackend:
         for finger in FINGERS:
             sensor_id = self.config.sensor_ids[finger]
             calib = StereoCalibration.load(self.config.stereo_calibration_path(finger), expected_sensor_id=sensor_id)
-            cams = self._camera_factory(self.config.fingertip_cameras(finger))
+            cams = {side: self._cameras[name] for side, name in self.config.fingertip_cameras(finger).items()}
             tip = _Fingertip(finger, sensor_id, cams, BioTipTracker(calib, tracker_cfg))
             self.fingertips[finger] = tip  # registered before connecting, so a failure closes it too
             for side, cam in cams.items():
@@ -496,7 +500,9 @@ def _default_bus_factory(config: RealBackendConfig):
     return make_bus(config.port, config.motor_ids)
 
 
-def _default_camera_factory(configs):
+def make_hand_cameras(config: RealHandConfig) -> dict:
+    """LeRobot ``Camera`` objects of the fixed and tactile cameras, keyed like ``config.cameras`` (the
+    dataset's image names), not connected: what a LeRobot robot keeps in ``robot.cameras``."""
     from lerobot.cameras.utils import make_cameras_from_configs
 
-    return make_cameras_from_configs(configs)
+    return make_cameras_from_configs(config.cameras)

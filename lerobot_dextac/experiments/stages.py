@@ -90,7 +90,6 @@ class Stage:
             raise StageError(f"stage {self.name}: command failed (exit {rc}): {' '.join(cmd)}\n  "
                              + "\n  ".join(tail) + f"\n(full log: {log})")
 
-
     def sh_side_by_side(self, cmds: list[list[str]], logs: list[Path]) -> None:
         """Run the commands at once (one process each, output to its own log) and wait for all; any
         non-zero exit fails the stage, naming the command."""

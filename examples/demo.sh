@@ -31,8 +31,10 @@ echo "== 2/4 training dextac_act for $TRAIN_STEPS steps =="
 CKPT="$D/train/checkpoints/last/pretrained_model"
 
 echo "== 3/4 evaluating with lerobot-eval ($EVAL_EPISODES episodes per controller mode) =="
+# Eager inference: over 4 episodes the one-off torch.compile (about 35 s per process) costs more than it
+# saves (53 s against 88 s per mode here); longer evals should keep the default.
 for mode in position force force_cop; do
-  "$BIN/lerobot-eval" --policy.path="$CKPT" --policy.device=cpu \
+  "$BIN/lerobot-eval" --policy.path="$CKPT" --policy.device=cpu --policy.compile_inference=false \
     --env.type=dextac_syringe --env.syringe_ml="$SIZE" --env.controller="$mode" \
     --eval.n_episodes="$EVAL_EPISODES" --eval.batch_size=1 --output_dir="$D/eval/$mode"
 done

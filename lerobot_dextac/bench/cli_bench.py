@@ -123,12 +123,18 @@ def _eval_split(args, processes: int, out: Path) -> dict:
 
     ranges = split_seeds(1000, args.eval_episodes, processes)
     parts = [out / f"seed{s}" for s, _ in ranges]
+    out.mkdir(parents=True, exist_ok=True)
+    # Each part's output to a file: a pipe read only after the previous part ended would fill and stall it.
+    logs = [open(out / f"seed{s}.log", "w") for s, _ in ranges]
     t0 = time.perf_counter()
-    procs = [subprocess.Popen(_eval_cmd(args, 1, False, p, s, n), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                              text=True, env=_env()) for (s, n), p in zip(ranges, parts)]
-    errors = [p.communicate()[1] for p in procs]
-    if any(p.returncode for p in procs):
-        raise RuntimeError("lerobot-eval part failed:\n" + "\n".join(e[-2000:] for e in errors))
+    procs = [subprocess.Popen(_eval_cmd(args, 1, False, p, s, n), stdout=log, stderr=subprocess.STDOUT, env=_env())
+             for (s, n), p, log in zip(ranges, parts, logs)]
+    codes = [p.wait() for p in procs]
+    for log in logs:
+        log.close()
+    if any(codes):
+        raise RuntimeError("lerobot-eval part failed:\n" + "\n".join(
+            (out / f"seed{s}.log").read_text(errors="replace")[-2000:] for (s, _), c in zip(ranges, codes) if c))
     merge_eval_outputs(parts, out / "merged")
     wall = time.perf_counter() - t0
     return {"wall_s": wall, "trials_per_min": 60.0 * args.eval_episodes / wall}

@@ -74,12 +74,10 @@ def _gray(img) -> np.ndarray:
 def stored_clouds(columns: dict[str, np.ndarray], tactile: dict | None = None) -> dict[str, np.ndarray]:
     """{finger: (T, 415, 3) mm, NaN where lost} from a dataset's marker columns (``marker_cloud_key`` and
     ``marker_valid_key`` per finger) and its ``meta/dextac_biotip.json`` (None: today's reference dome)."""
-    from lerobot_dextac.datasets.schema import decode_marker_cloud
-    from lerobot_dextac.tactile import biotip
+    from lerobot_dextac.datasets.schema import decode_marker_cloud, reference_clouds
 
-    refs = (tactile or {}).get("reference_markers_mm") or {}
-    return {f: decode_marker_cloud(columns[marker_cloud_key(f)], columns[marker_valid_key(f)],
-                                   refs[f] if f in refs else biotip.dome_markers()) for f in FINGERS}
+    refs = reference_clouds(tactile)
+    return {f: decode_marker_cloud(columns[marker_cloud_key(f)], columns[marker_valid_key(f)], refs[f]) for f in FINGERS}
 
 
 def _mean_bounds(base: np.ndarray, ambiguous: np.ndarray, fallback: float) -> tuple[float, float]:
@@ -110,21 +108,20 @@ def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.n
     on the stored clouds| as they are, what the storage step actually changed. ``tactile``: the dataset's
     ``meta/dextac_biotip.json`` (reference clouds, gain, threshold); None = today's defaults (reference
     dome). Shapes (T, 3)."""
-    from lerobot_dextac.datasets.schema import MARKER_STEP_MM
+    from lerobot_dextac.datasets.schema import MARKER_STEP_MM, reference_clouds
     from lerobot_dextac.tactile import biotip
 
     e = MARKER_STEP_MM / 2 + FLOAT_SLACK_MM if position_error_mm is None else float(position_error_mm)
     e_norm = e * np.sqrt(3.0)
     sigma = e / np.sqrt(3.0)  # std of a uniform error of half-width e
-    refs = (tactile or {}).get("reference_markers_mm") or {}
+    refs = reference_clouds(tactile)
     gain = (tactile or {}).get("force_gain_n_per_mm", biotip.FORCE_GAIN_N_PER_MM)
     thr = (tactile or {}).get("press_threshold_mm", biotip.PRESS_THRESHOLD_MM)
     idx = {n: i for i, n in enumerate(names)}
     t = len(state)
     out = {k: np.zeros((t, len(FINGERS))) for k in ("force_n", "cop_mm", "force_dev_n", "cop_dev_mm")}
     for j, f in enumerate(FINGERS):
-        ref = refs.get(f)
-        ref = biotip.dome_markers() if ref is None else np.asarray(ref, np.float64)
+        ref = refs[f]
         gain_f = gain.get(f, biotip.FORCE_GAIN_N_PER_MM) if isinstance(gain, dict) else gain
         for r in range(t):
             cloud = np.asarray(clouds[f][r], np.float64)

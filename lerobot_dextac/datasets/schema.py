@@ -63,8 +63,8 @@ def encode_marker_cloud(cloud_mm, reference_mm):
 
     cloud = np.asarray(cloud_mm, dtype=np.float64)
     valid = np.isfinite(cloud).all(axis=-1)
-    steps = np.rint((np.where(valid[..., None], cloud, 0.0) - np.asarray(reference_mm, np.float64)) / MARKER_STEP_MM)
-    steps = np.where(valid[..., None], steps, 0.0)
+    ref = np.asarray(reference_mm, np.float64)
+    steps = np.rint((np.where(valid[..., None], cloud, ref) - ref) / MARKER_STEP_MM)  # lost: exactly 0
     if steps.size and np.abs(steps).max() > np.iinfo(np.int16).max:
         worst = float(np.abs(steps).max() * MARKER_STEP_MM)
         raise ValueError(f"a marker moved {worst:.1f} mm from its reference position; stored clouds allow up to "
@@ -162,6 +162,17 @@ def write_biotip_meta(root: str | Path, reference_mm: dict, force_gain_n_per_mm:
         "force_gain_n_per_mm": gain, "press_threshold_mm": float(press_threshold_mm),
         "reference_markers_mm": {f: [[round(float(v), 6) for v in p] for p in ref] for f, ref in reference_mm.items()},
     }))
+
+
+def reference_clouds(tactile: dict | None) -> dict:
+    """{finger: (415, 3) P_i(0), mm} from a dataset's ``meta/dextac_biotip.json`` (:func:`read_biotip_meta`);
+    a finger it lacks, or no sidecar (None), gets today's reference dome."""
+    import numpy as np
+
+    from lerobot_dextac.tactile.biotip import dome_markers
+
+    refs = (tactile or {}).get("reference_markers_mm") or {}
+    return {f: np.asarray(refs[f], np.float64) if f in refs else dome_markers() for f in FINGERS}
 
 
 def read_biotip_meta(root: str | Path) -> dict | None:

@@ -269,11 +269,8 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
 
 
 def read_outcomes(stage_dir: Path) -> list[dict]:
-    """The env's per-episode outcome records of one eval stage (lerobot-eval may run surplus episodes in a
-    last, partly used batch; those are the highest seeds)."""
-    records = []
-    for path in sorted((stage_dir / "eval" / "dextac_outcomes").glob("*.jsonl")):
-        for line in path.read_text().splitlines():
-            if line.strip():
-                records.append(json.loads(line))
-    return records
+    """The env's per-episode outcome records of one eval stage, in seed order (lerobot-eval may run surplus
+    episodes in a last, partly used batch; those are the highest seeds)."""
+    from lerobot_dextac.envs.eval_merge import outcome_records
+
+    return outcome_records(stage_dir / "eval")

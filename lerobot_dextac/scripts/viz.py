@@ -48,8 +48,7 @@ def log_episode(root: str | Path, episode: int, repo_id: str = "local/dextac", s
     from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
     from lerobot.scripts.lerobot_dataset_viz import visualize_dataset
 
-    from lerobot_dextac.datasets.schema import decode_marker_cloud, read_biotip_meta
-    from lerobot_dextac.tactile.biotip import dome_markers
+    from lerobot_dextac.datasets.schema import decode_marker_cloud, read_biotip_meta, reference_clouds
 
     meta = LeRobotDatasetMetadata(repo_id, root=root)  # the episode count, without loading the frames
     if not 0 <= episode < meta.total_episodes:
@@ -60,8 +59,7 @@ def log_episode(root: str | Path, episode: int, repo_id: str = "local/dextac", s
     names = ds.meta.features["observation.state"]["names"]
     idx = {n: i for i, n in enumerate(names)}
     has_markers = all(marker_cloud_key(f) in ds.meta.features for f in FINGERS)
-    tactile = read_biotip_meta(root) or {}
-    refs = {f: tactile.get("reference_markers_mm", {}).get(f, dome_markers()) for f in FINGERS}
+    refs = reference_clouds(read_biotip_meta(root))
     cols = ["frame_index", "timestamp", "observation.state"]
     if has_markers:
         cols += [k for f in FINGERS for k in (marker_cloud_key(f), marker_valid_key(f))]

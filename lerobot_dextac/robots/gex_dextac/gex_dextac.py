@@ -117,8 +117,11 @@ class GexDextac(Robot):
             raise
         self.backend = backend
         self._hold = SensorHold(self.config.max_held_sensor_frames, sim_backend.SensorFault)
+        from lerobot_dextac.tactile.biotip import dome_markers
+
         params = self.backend.tactile_parameters() if hasattr(self.backend, "tactile_parameters") else {}
-        self._references = params.get("reference_mm", {})
+        refs = params.get("reference_mm", {})  # the sensor's P_i(0); today's dome where it reports none
+        self._references = {f: np.asarray(refs[f]) if f in refs else dome_markers() for f in FINGERS}
         self._display_layout_sent = False
         if self.config.log_markers:
             self._open_marker_log(params)
@@ -253,12 +256,11 @@ class GexDextac(Robot):
 
         if rr.get_data_recording() is None:
             return
-        from lerobot_dextac.tactile.biotip import dome_markers
         from lerobot_dextac.tactile.rerun_log import log_fingertip
 
         for f in FINGERS:
             tip = state.fingertips[f]
-            log_fingertip("tactile", f, tip.markers_mm, self._references.get(f, dome_markers()), tip.force_n, tip.cop_mm)
+            log_fingertip("tactile", f, tip.markers_mm, self._references[f], tip.force_n, tip.cop_mm)
         if not self._display_layout_sent:
             import rerun.blueprint as rrb
 

@@ -260,8 +260,8 @@ def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dic
 
 @dataclass
 class DemosVideoEncoderConfig(RGBEncoderConfig):
-    """LeRobot's AV1 encoder settings with a keyframe every 10 frames (LeRobot's default GOP is 2): 0.36x the
-    bytes of PNG with the marker dots kept (``lerobot-dextac-bench --storage``, docs/recording.md). A class
+    """LeRobot's AV1 encoder settings with a keyframe every 10 frames (LeRobot's default GOP is 2): 0.13x the
+    bytes of PNG (0.097x of PNG with the former float32 clouds) with the marker dots kept (``lerobot-dextac-bench --storage``, docs/recording.md). A class
     default, not a default_factory: draccus rebuilds a nested config from its class when one key is set."""
 
     g: int | None = 10

@@ -11,11 +11,13 @@ each function checks the layout it was written for and falls back (or says so) w
 | :func:`replace_action_stats`: writes ``dataset_meta.stats["action"]`` from the policy constructor | lerobot-train normalises the action with the dataset's absolute-joint stats; ``dextac_act`` predicts [Δq, F, CoP] and needs their stats on every path (train, fine-tune, eval) | let a policy declare the stats of its targets (a ``PreTrainedPolicy.target_stats(dataset_meta)`` hook used by ``make_pre_post_processors``) |
 | :func:`set_port_baudrate`, :func:`release_port_lock`: ``port_handler.baudrate`` and ``is_using`` of the Dynamixel SDK | the SDK opens the port at the handler's stored rate, and a transfer that raised leaves its lock set, so a torque-off after a failure would be refused | a ``baudrate`` argument to ``DynamixelMotorsBus.connect`` and a lock reset on error in ``MotorsBus`` |
 | :func:`aggregate_datasets`: LeRobot's ``aggregate_datasets`` with ``aggregate_data`` told the data holds images | for a dataset without PNG images (video, the demos' default) LeRobot copies the data files through pandas, which cannot write the (415, 3) marker-cloud arrays (``ArrowTypeError``); its image path reads and writes them through ``datasets`` with the features schema. (``convert_image_to_video_dataset`` has the same pandas round trip) | use the ``datasets`` read/write with ``hf_features`` for every dataset in ``aggregate_data`` (and in ``dataset_tools._copy_data_without_images``) |
+| :func:`fast_episode_writes` (around ``lerobot-dextac-demos``' writing): ``load_episodes`` of ``dataset_metadata``/``dataset_writer`` reads only the columns it keeps, and ``embed_images`` of ``dataset_writer`` embeds a whole episode in one call | ``load_episodes`` loads every ``stats/*`` column through ``datasets`` and then drops them: building the ``Features`` of about 200 per-element stats columns of the marker clouds is 1.3 s of every ``LeRobotDataset.resume``. ``embed_images`` maps ``embed_table_storage`` row by row, which rebuilds the ``Features`` of the whole schema per frame (about 10 ms), with or without images. Same tables, same files | ``load_nested_dataset(..., columns=...)`` from ``load_episodes``; ``map(embed_table_storage, batched=True)`` (or skip it when the features hold no image) |
 | :func:`add_views_to_live_display`: reads ``log_rerun_data.blueprint`` | ``--display_data`` lays out the images and scalars it logs and nothing else; the robot's 3-D marker clouds need their views added to that layout | a hook for a robot to contribute rerun views (or ``log_rerun_data`` accepting extra views) |
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import re
 import sys
@@ -78,6 +80,47 @@ def aggregate_datasets(*args, **kwargs):
         return aggregate.aggregate_datasets(*args, **kwargs)
     finally:
         aggregate.aggregate_data = original
+
+
+@contextlib.contextmanager
+def fast_episode_writes():
+    """Within the block, LeRobot's writer (``save_episode``, ``LeRobotDataset.resume``) reads the episode
+    metadata without its stats columns and embeds an episode's images in one ``datasets`` call: the same
+    tables and files, about 1.5 s less per saved episode of a DexTac dataset (see the table above). Left
+    as LeRobot's when its writer is not the one this was written for."""
+    from lerobot.datasets import dataset_metadata, dataset_writer, io_utils
+
+    targets = [(dataset_metadata, "load_episodes"), (dataset_writer, "load_episodes"), (dataset_writer, "embed_images")]
+    if not all(getattr(m, n, None) is getattr(io_utils, n, object()) for m, n in targets):
+        logger.warning("lerobot_dextac: LeRobot's dataset writer changed; keeping its episode metadata reads")
+        yield
+        return
+
+    def load_episodes(local_dir: Path):
+        import pyarrow.parquet as pq
+
+        paths = sorted((Path(local_dir) / io_utils.EPISODES_DIR).glob("*/*.parquet"))
+        if not paths:
+            return io_utils.load_episodes(local_dir)  # LeRobot's own error
+        # The columns LeRobot's load_episodes keeps: all but stats/* (the same in every file it writes).
+        keep = [n for n in pq.read_schema(paths[0]).names if not n.startswith("stats/")]
+        with io_utils.SuppressProgressBars():
+            return io_utils.Dataset.from_parquet([str(p) for p in paths], columns=keep)
+
+    def embed_images(dataset):
+        fmt = dataset.format
+        dataset = dataset.with_format("arrow").map(io_utils.embed_table_storage, batched=True)
+        return dataset.with_format(**fmt)
+
+    replaced = {"load_episodes": load_episodes, "embed_images": embed_images}
+    saved = [(m, n, getattr(m, n)) for m, n in targets]
+    for m, n in targets:
+        setattr(m, n, replaced[n])
+    try:
+        yield
+    finally:
+        for m, n, original in saved:
+            setattr(m, n, original)
 
 
 # ---- envs ----------------------------------------------------------------------------------------

@@ -11,7 +11,9 @@ Sections (default: --sim --controller --stereo; --policy adds the policy benchma
   --eval CKPT   lerobot-eval trials per minute of a trained policy at several batch sizes, sync and
                 async vector envs;
   --storage     dataset storage: PNG against LeRobot video settings (bytes per demonstration, marker
-                dots in decoded tactile frames, sample decode time, lerobot-train samples/s).
+                dots in decoded tactile frames, sample decode time, lerobot-train samples/s);
+  --demos       lerobot-dextac-demos' real-time factor per storage, against LeRobot's writer as it is
+                and the simulation alone.
 """
 
 from __future__ import annotations
@@ -42,8 +44,12 @@ def main(argv: list[str] | None = None) -> int:
     from lerobot_dextac.bench.storage_bench import add_storage_bench_arguments
 
     add_storage_bench_arguments(p)
+    from lerobot_dextac.bench.demos_bench import add_demos_bench_arguments
+
+    add_demos_bench_arguments(p)
     args = p.parse_args(argv)
-    if not (args.sim or args.controller or args.stereo or args.policy or args.train_e2e or args.eval or args.storage):
+    if not (args.sim or args.controller or args.stereo or args.policy or args.train_e2e or args.eval or args.storage
+            or args.demos):
         args.sim = args.controller = args.stereo = True
     results: dict = {}
     if args.sim:
@@ -76,6 +82,10 @@ def main(argv: list[str] | None = None) -> int:
         from lerobot_dextac.bench.storage_bench import run_storage_bench
 
         results.update(run_storage_bench(args))
+    if args.demos:
+        from lerobot_dextac.bench.demos_bench import run_demos_bench
+
+        results.update(run_demos_bench(args))
     for k, v in results.items():
         print(f"{k:<48} {v:.3f}" if isinstance(v, float) else f"{k:<48} {v}")
     if args.json:

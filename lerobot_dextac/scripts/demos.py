@@ -51,6 +51,7 @@ from lerobot_dextac.features import (
     marker_cloud_key,
     marker_valid_key,
 )
+from lerobot_dextac.lerobot_compat import fast_episode_writes
 
 logger = logging.getLogger("lerobot_dextac.demos")
 SIZES = (20, 30, 50, 60)
@@ -77,6 +78,38 @@ def task_text(size_ml: int) -> str:
     return f"Grasp the {size_ml} mL syringe and push its plunger to the stop"
 
 
+def teaching_rig(size_ml: int, seed: int, start: str, image_hw: tuple[int, int]):
+    """The unconnected ``gex_dextac`` robot (simulated, teaching mode) and ``gex_kinesthetic`` teacher of one
+    recording, sharing a private world (never shared with another robot in this process)."""
+    from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
+    from lerobot_dextac.robots.gex_dextac.gex_dextac import GexDextac
+    from lerobot_dextac.teleoperators.gex_kinesthetic.config_gex_kinesthetic import GexKinestheticConfig
+    from lerobot_dextac.teleoperators.gex_kinesthetic.gex_kinesthetic import GexKinesthetic
+
+    world_id = f"demos-{uuid.uuid4().hex[:8]}"
+    robot = GexDextac(GexDextacConfig(world_id=world_id, syringe_ml=size_ml, seed=seed, start=start,
+                                      fixed_camera_hw=image_hw, tactile_hw=image_hw, mode="teaching",
+                                      log_markers=False))  # the clouds go straight into the dataset
+    return robot, GexKinesthetic(GexKinestheticConfig(world_id=world_id))
+
+
+def demo_frames(robot, teleop, max_frames: int | None = None):
+    """One demonstration, in lerobot-record's order per frame (get_observation -> get_action ->
+    send_action): yields (observation, action, marker clouds in mm per finger) until the
+    demonstration's outcome is decided or after ``max_frames``."""
+    n = 0
+    while True:
+        obs = robot.get_observation()
+        clouds = {f: robot.last_state.fingertips[f].markers_mm for f in FINGERS}
+        action = teleop.get_action()
+        robot.send_action(action)
+        yield obs, action, clouds
+        n += 1
+        if robot.backend.demo_finished() or (max_frames is not None and n >= max_frames):
+            return
+
+
+@fast_episode_writes()  # LeRobot's writer without its per-episode metadata overheads (lerobot_compat)
 def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, start: str = "open",
                 image_hw: tuple[int, int] = DEFAULT_IMAGE_HW, seed: int = 0, use_videos: bool = False,
                 resume: bool = False, max_frames: int | None = None, image_writer_threads: int = 0,
@@ -95,14 +128,6 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
 
     from lerobot_dextac.datasets.card import write_card
     from lerobot_dextac.datasets.schema import check_root, dataset_features
-    from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
-    from lerobot_dextac.robots.gex_dextac.gex_dextac import GexDextac
-    from lerobot_dextac.teleoperators.gex_kinesthetic.config_gex_kinesthetic import (
-        GexKinestheticConfig,
-    )
-    from lerobot_dextac.teleoperators.gex_kinesthetic.gex_kinesthetic import (
-        GexKinesthetic,
-    )
 
     root = Path(root)
     features = dataset_features(image_hw, image_hw, use_videos=use_videos, markers=True)
@@ -121,11 +146,7 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
         dataset = LeRobotDataset.create(repo_id, FPS, features, root=root, robot_type="gex_dextac",
                                         use_videos=use_videos, image_writer_threads=image_writer_threads, **writer)
     first = dataset.meta.total_episodes
-    world_id = f"demos-{uuid.uuid4().hex[:8]}"  # private world: never shared with another robot in-process
-    robot = GexDextac(GexDextacConfig(world_id=world_id, syringe_ml=size_ml, seed=seed + first, start=start,
-                                      fixed_camera_hw=image_hw, tactile_hw=image_hw, mode="teaching",
-                                      log_markers=False))  # the clouds go straight into the dataset here
-    teleop = GexKinesthetic(GexKinestheticConfig(world_id=world_id))
+    robot, teleop = teaching_rig(size_ml, seed + first, start, image_hw)
     log = read_episode_log(root)
     task = task or task_text(size_ml)
     t0 = time.perf_counter()
@@ -144,19 +165,13 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
             if k > 0:
                 backend.next_demo()
             n = 0
-            while True:
-                obs = robot.get_observation()
-                clouds = {f: robot.last_state.fingertips[f].markers_mm for f in FINGERS}
-                action = teleop.get_action()
-                robot.send_action(action)
+            for obs, action, clouds in demo_frames(robot, teleop, max_frames):
                 frame = {**build_dataset_frame(dataset.features, obs, prefix=OBS_STR),
                          **build_dataset_frame(dataset.features, action, prefix=ACTION), "task": task}
                 for f in FINGERS:
                     frame[marker_cloud_key(f)], frame[marker_valid_key(f)] = encode_marker_cloud(clouds[f], refs[f])
                 dataset.add_frame(frame)
                 n += 1
-                if backend.demo_finished() or (max_frames is not None and n >= max_frames):
-                    break
             outcome = backend.sim.monitor.result().to_dict()
             with _ctrl_c_after():
                 dataset.save_episode()
@@ -287,6 +302,9 @@ class DemosDatasetConfig(DatasetRecordConfig):
     # Encode while the simulation runs (LeRobot's encoder threads), not after each demonstration: the same
     # frames, 12.3 s instead of 15.5 s for 3 demonstrations here (docs/recording.md).
     streaming_encoding: bool = True
+    # One SVT-AV1 thread per camera stream (LeRobot: the codec decides): seven streams with several threads
+    # each crowd out the simulation on 2 cores. The same bytes, 1.4x faster here (docs/recording.md).
+    encoder_threads: int | None = 1
     num_image_writer_threads_per_camera: int = 0  # in the record loop's thread: no faster with threads on 2 cores
 
 

@@ -51,7 +51,7 @@ def _cycle(loader):
 
 def test_loss_falls(dextac_dataset):
     policy, pre, _ = build(dextac_dataset)
-    # Default config (bf16 autocast on CPU), paper's eq. 5 loss; two batches seen five times each.
+    # Default config (bf16 autocast where the CPU has bf16 units), eq. 5 loss; two batches seen five times each.
     losses = train(policy, pre, dextac_dataset, steps=10, lr=1e-3, distinct_batches=2)
     l1 = [d["l1_loss"] for d in losses]
     assert all(np.isfinite(l1)) and {"l1_delta_q", "l1_force", "l1_cop", "kld_loss"} <= set(losses[0])

@@ -33,6 +33,9 @@ from lerobot_dextac.features import (
     TACTILE_CAMERAS,
 )
 
+# "auto": bfloat16 where the CPU multiplies bf16 in hardware, float32 elsewhere (cpu_dtype.py).
+INFERENCE_DTYPES = ("auto", "bfloat16", "float32")
+
 ACTION_GROUPS: tuple[str, ...] = ("delta_q", "force", "cop")
 ACTION_SCALE_MODES: tuple[str, ...] = ("group", "per_dim")
 CAMERA_EMBEDDING_MODES: tuple[str, ...] = ("factorized", "per_camera", "none")
@@ -82,11 +85,13 @@ class DextacActConfig(ACTConfig):
         loss_weight_delta_q / loss_weight_force / loss_weight_cop: per-group weight of the L1 term.
         camera_embedding: learned embedding added to each camera's tokens: "factorized" (modality +
             finger + stereo side), "per_camera" (one vector per camera), "none" (stock ACT).
-        cpu_bf16_autocast: bf16 autocast of backbone and transformer in training on CPU (AMX).
+        cpu_bf16_autocast: bf16 autocast of backbone and transformer in training on CPU; None (default):
+            on where the CPU has bf16 matrix units (AMX, AVX512-BF16), off elsewhere (see cpu_dtype).
         channels_last: channels-last memory format for the backbone.
         fast_inference: at eval, run a frozen copy of the network with conv+BN folded, channels-last
             and ``inference_dtype`` weights; rebuilt whenever the weights may have changed.
-        inference_dtype: "bfloat16" or "float32" for that copy.
+        inference_dtype: "bfloat16", "float32" or "auto" (default: bfloat16 where the CPU has bf16
+            matrix units, float32 elsewhere) for that copy.
         compile_inference: on CPU, ``torch.compile`` that copy (inductor, weights frozen as
             constants: fused and prepacked oneDNN kernels, about half the eager time). The first
             prediction per process and input shape compiles (30-45 s here; it needs a C++ compiler);
@@ -126,10 +131,10 @@ class DextacActConfig(ACTConfig):
 
     camera_embedding: str = "factorized"
 
-    cpu_bf16_autocast: bool = True
+    cpu_bf16_autocast: bool | None = None  # None: per CPU (bf16 is 12x slower where it is emulated)
     channels_last: bool = True
     fast_inference: bool = True
-    inference_dtype: str = "bfloat16"
+    inference_dtype: str = "auto"  # "auto": per CPU, as cpu_bf16_autocast
     compile_inference: bool = True
     # Column-first action-chunk queries in LeRobot's dataset reader (lerobot_compat.install_fast_chunk_queries):
     # LeRobot's query formats the whole rows of a 100-frame chunk, marker clouds (and PNG images) included:
@@ -149,8 +154,8 @@ class DextacActConfig(ACTConfig):
             raise ValueError(f"action_scale={self.action_scale!r}; allowed: {ACTION_SCALE_MODES}")
         if self.camera_embedding not in CAMERA_EMBEDDING_MODES:
             raise ValueError(f"camera_embedding={self.camera_embedding!r}; allowed: {CAMERA_EMBEDDING_MODES}")
-        if self.inference_dtype not in ("bfloat16", "float32"):
-            raise ValueError(f"inference_dtype={self.inference_dtype!r}; allowed: 'bfloat16', 'float32'")
+        if self.inference_dtype not in INFERENCE_DTYPES:
+            raise ValueError(f"inference_dtype={self.inference_dtype!r}; allowed: {list(INFERENCE_DTYPES)}")
         for name in ("loss_weight_delta_q", "loss_weight_force", "loss_weight_cop"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)} must be >= 0")

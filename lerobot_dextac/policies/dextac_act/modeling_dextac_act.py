@@ -6,8 +6,8 @@ What differs from stock ACT (``lerobot.policies.act``), whose modules are reused
   finger, stereo side); stock ACT cannot tell the tactile images apart;
 - the state token reads only the joint angles (paper) unless ``state_includes_force_cop``;
 - the L1 term has per-group weights (Δq, F, CoP) and logs per-group losses;
-- training on CPU runs under bf16 autocast (AMX); inference runs a frozen copy with conv+BN folded,
-  channels-last and bf16 weights, torch.compile'd on CPU.
+- training on CPU runs under bf16 autocast where the CPU has bf16 units (AMX); inference runs a frozen
+  copy with conv+BN folded, channels-last and (on such CPUs) bf16 weights, torch.compile'd on CPU.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from lerobot_dextac.features import FINGERS, FIXED_CAMERA, STEREO_SIDES
 
 from .chunk_tag import new_chunk_id, tag_chunk
 from .configuration_dextac_act import ACTION_GROUPS, DextacActConfig, image_key
+from .cpu_dtype import cpu_inference_dtype, use_cpu_bf16_autocast
 
 logger = logging.getLogger(__name__)
 
@@ -244,7 +245,8 @@ class DextacAct(ACT):
         training ACTION (B, chunk, 20) + action_is_pad (B, chunk). Returns the (B, chunk, 20) float32
         normalized action chunk and the latent's (mu, 2 log sigma)."""
         cfg = self.config
-        use_autocast = self.training and cfg.cpu_bf16_autocast and batch[OBS_STATE].device.type == "cpu"
+        use_autocast = (self.training and batch[OBS_STATE].device.type == "cpu"
+                        and use_cpu_bf16_autocast(cfg.cpu_bf16_autocast))
         ctx = torch.autocast("cpu", dtype=torch.bfloat16) if use_autocast else nullcontext()
         with ctx:
             return self._forward(batch)
@@ -388,7 +390,7 @@ class DextacActPolicy(ACTPolicy):
         if self._fast_model is None or self._fast_key != key:
             fast = copy.deepcopy(self.model).eval()
             fold_frozen_batchnorm(fast.backbone)
-            fast.to(dtype=getattr(torch, self.config.inference_dtype))
+            fast.to(dtype=cpu_inference_dtype(self.config.inference_dtype))
             if self.config.channels_last:
                 fast.backbone.to(memory_format=torch.channels_last)
             fast.requires_grad_(False)

@@ -1,0 +1,93 @@
+"""``lerobot-dextac-bench --demos``: how fast ``lerobot-dextac-demos`` records, against its baselines.
+
+The same demonstrations (30 mL, open start, deterministic per seed) are recorded in one process with
+each storage (PNG in parquet, and the default: AV1 GOP 10 encoded while the simulation runs), once
+as ``lerobot-dextac-demos`` ships and once with LeRobot's defaults (``*_lerobot_defaults``: its writer
+as it is, ``record_size`` without ``lerobot_compat.fast_episode_writes``, and its encoder threads). The simulation alone (the same robot, teacher and marker clouds
+with nothing written) is the ceiling. Real-time factor = simulated seconds / wall seconds, the robot's
+connect and the dataset's creation included: what a user waits for.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+TARGET_REAL_TIME_FACTOR = 5.0
+MAX_FRAMES = 15 * 30  # lerobot-dextac-demos' default cap (--dataset.episode_time_s=15 at 30 Hz)
+
+
+def add_demos_bench_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("--demos (lerobot-dextac-demos real-time factor)")
+    g.add_argument("--demos", action="store_true", help="demonstrations per wall second, per storage")
+    g.add_argument("--demos-episodes", type=int, default=3, help="demonstrations per setting")
+    g.add_argument("--demos-first-seed", type=int, default=1000, help="seed of the first (figures: >= 1000)")
+
+
+def _simulation_only(episodes: int, seed: int, image_hw) -> int:
+    """The recording loop with nothing written: frames simulated."""
+    from lerobot_dextac.scripts.demos import demo_frames, teaching_rig
+
+    robot, teleop = teaching_rig(30, seed, "open", image_hw)
+    frames = 0
+    teleop.connect()
+    robot.connect()
+    try:
+        for k in range(episodes):
+            if k > 0:
+                robot.backend.next_demo()
+            frames += sum(1 for _ in demo_frames(robot, teleop, max_frames=MAX_FRAMES))
+    finally:
+        robot.disconnect()
+        teleop.disconnect()
+    return frames
+
+
+def run_demos_bench(args) -> dict:
+    from lerobot_dextac.features import DEFAULT_IMAGE_HW, FPS
+    from lerobot_dextac.scripts.demos import DemosDatasetConfig, DemosVideoEncoderConfig, record_size
+
+    n, seed = args.demos_episodes, args.demos_first_seed
+    out: dict = {"demos.setup": f"{n} demonstrations per setting, 30 mL, seeds {seed}-{seed + n - 1}, "
+                 f"{DEFAULT_IMAGE_HW[0]}x{DEFAULT_IMAGE_HW[1]}, one process",
+                 "demos.load_avg_1min_before": round(os.getloadavg()[0], 2)}
+    video = dict(use_videos=True, streaming_encoding=True, rgb_encoder=DemosVideoEncoderConfig())
+    settings = {
+        # lerobot-dextac-demos' default storage and encoder threads
+        "video": (record_size, {**video, "encoder_threads": DemosDatasetConfig.encoder_threads}),
+        "video_lerobot_defaults": (record_size.__wrapped__, {**video, "encoder_threads": None}),
+        "png": (record_size, {"use_videos": False}),
+        "png_lerobot_defaults": (record_size.__wrapped__, {"use_videos": False}),
+    }
+    tmp = Path(tempfile.mkdtemp(prefix="dextac_demos_bench_"))
+    frames = {}
+    try:
+        t0 = time.perf_counter()
+        frames["simulation_only"] = _simulation_only(n, seed, DEFAULT_IMAGE_HW)
+        out["demos.simulation_only.wall_s"] = time.perf_counter() - t0
+        for name, (record, kwargs) in settings.items():
+            t0 = time.perf_counter()
+            summary = record(30, n, tmp / name, f"local/bench_{name}", seed=seed, image_hw=DEFAULT_IMAGE_HW,
+                             max_frames=MAX_FRAMES, **kwargs)
+            out[f"demos.{name}.wall_s"] = time.perf_counter() - t0
+            frames[name] = summary["frames"]
+            shutil.rmtree(tmp / name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    if len(set(frames.values())) != 1:
+        raise RuntimeError(f"the settings recorded different demonstrations (frames {frames})")
+    sim_s = frames["simulation_only"] / FPS
+    out["demos.frames"] = frames["simulation_only"]
+    out["demos.simulated_s"] = round(sim_s, 2)
+    for name in ("simulation_only", *settings):
+        out[f"demos.{name}.real_time_factor"] = sim_s / out[f"demos.{name}.wall_s"]
+    for name in ("video", "png"):
+        out[f"demos.{name}.speedup_vs_lerobot_defaults"] = (out[f"demos.{name}_lerobot_defaults.wall_s"]
+                                                         / out[f"demos.{name}.wall_s"])
+        out[f"demos.{name}.target_5x_met"] = out[f"demos.{name}.real_time_factor"] >= TARGET_REAL_TIME_FACTOR
+    out["demos.load_avg_1min_after"] = round(os.getloadavg()[0], 2)
+    return out

@@ -26,9 +26,10 @@ def add_demos_bench_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--demos", action="store_true", help="demonstrations per wall second, per storage")
     g.add_argument("--demos-episodes", type=int, default=3, help="demonstrations per setting")
     g.add_argument("--demos-first-seed", type=int, default=1000, help="seed of the first (figures: >= 1000)")
+    g.add_argument("--demos-max-frames", type=int, default=MAX_FRAMES, help="cap per demonstration (quick checks)")
 
 
-def _simulation_only(episodes: int, seed: int, image_hw) -> int:
+def _simulation_only(episodes: int, seed: int, image_hw, max_frames: int) -> int:
     """The recording loop with nothing written: frames simulated."""
     from lerobot_dextac.scripts.demos import demo_frames, teaching_rig
 
@@ -40,7 +41,7 @@ def _simulation_only(episodes: int, seed: int, image_hw) -> int:
         for k in range(episodes):
             if k > 0:
                 robot.backend.next_demo()
-            frames += sum(1 for _ in demo_frames(robot, teleop, max_frames=MAX_FRAMES))
+            frames += sum(1 for _ in demo_frames(robot, teleop, max_frames=max_frames))
     finally:
         robot.disconnect()
         teleop.disconnect()
@@ -67,12 +68,12 @@ def run_demos_bench(args) -> dict:
     frames = {}
     try:
         t0 = time.perf_counter()
-        frames["simulation_only"] = _simulation_only(n, seed, DEFAULT_IMAGE_HW)
+        frames["simulation_only"] = _simulation_only(n, seed, DEFAULT_IMAGE_HW, args.demos_max_frames)
         out["demos.simulation_only.wall_s"] = time.perf_counter() - t0
         for name, (record, kwargs) in settings.items():
             t0 = time.perf_counter()
             summary = record(30, n, tmp / name, f"local/bench_{name}", seed=seed, image_hw=DEFAULT_IMAGE_HW,
-                             max_frames=MAX_FRAMES, **kwargs)
+                             max_frames=args.demos_max_frames, **kwargs)
             out[f"demos.{name}.wall_s"] = time.perf_counter() - t0
             frames[name] = summary["frames"]
             shutil.rmtree(tmp / name)

@@ -65,3 +65,17 @@ def test_eval_bench_times_lerobot_eval_per_batch_size(tmp_path):
     assert res["eval.processes2.batch1.trials_per_min"] > 0
     assert res["eval.processes2.batch1.same_outcomes_as_one_process"] is True
     assert res["eval.fastest"] in ("eval.batch1.sync", "eval.batch2.sync", "eval.batch2.async", "eval.processes2.batch1")
+
+
+@pytest.mark.slow
+def test_demos_bench_records_the_same_demonstrations_per_setting(tmp_path):
+    from lerobot_dextac.scripts import bench
+
+    out = tmp_path / "demos.json"
+    assert bench.main(["--demos", "--demos-episodes", "2", "--demos-first-seed", "3", "--demos-max-frames", "6",
+                 "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["demos.frames"] == 12  # every setting recorded the same 2 x 6 frames (checked by the bench)
+    for name in ("simulation_only", "video", "video_lerobot_defaults", "png", "png_lerobot_defaults"):
+        assert res[f"demos.{name}.real_time_factor"] > 0
+    assert {"demos.video.speedup_vs_lerobot_defaults", "demos.png.target_5x_met"} <= set(res)

@@ -17,7 +17,6 @@ import torch
 logger = logging.getLogger(__name__)
 
 
-
 @functools.cache
 def cpu_has_native_bf16() -> bool:
     """True when this CPU has bf16 matrix units (AMX tiles or AVX512-BF16), as PyTorch detects them."""

@@ -255,3 +255,45 @@ def test_cheap_mask_dropout_is_dropout():
     y.sum().backward()
     assert torch.equal(x.grad == 0, y == 0)
     assert torch.equal(drop.eval()(x), x)
+
+
+def test_convs_absorbing_their_frozen_batchnorm_train_as_the_pairs_do(dextac_dataset):
+    """ConvAbsorbingFrozenBN computes conv -> FrozenBatchNorm as one conv: the same loss and gradients as the
+    separate pair in float32, and the checkpoint keeps the BN buffers under their own names."""
+    import copy
+
+    from torch import nn
+
+    from lerobot_dextac.policies.dextac_act.modeling_dextac_act import (
+        ConvAbsorbingFrozenBN,
+        DtypeKeepingFrozenBatchNorm2d,
+    )
+
+    policy, pre, _ = build(dextac_dataset, cpu_bf16_autocast=False)
+    convs = [m for m in policy.model.backbone.modules() if isinstance(m, ConvAbsorbingFrozenBN)]
+    assert len(convs) == 20  # every conv/bn pair of the ResNet-18
+    pairs = copy.deepcopy(policy)
+    for m in pairs.model.backbone.modules():
+        if isinstance(m, ConvAbsorbingFrozenBN):
+            m.__dict__.pop("_absorbed_bn").__class__ = DtypeKeepingFrozenBatchNorm2d
+            m.__class__ = nn.Conv2d
+    assert policy.state_dict().keys() == pairs.state_dict().keys()
+    assert "model.backbone.layer1.0.bn1.running_var" in policy.state_dict()
+    with torch.no_grad():  # BN statistics that are not the identity, so the scale matters
+        for a, b in zip(policy.model.backbone.modules(), pairs.model.backbone.modules(), strict=True):
+            if isinstance(b, DtypeKeepingFrozenBatchNorm2d):
+                g = torch.Generator().manual_seed(a.weight.numel())
+                for name in ("weight", "bias", "running_mean"):
+                    getattr(a, name).add_(0.2 * torch.randn(a.weight.shape, generator=g))
+                    getattr(b, name).copy_(getattr(a, name))
+    batch = pre(first_batch(dextac_dataset, policy.config))
+    losses = []
+    for p in (policy, pairs):
+        p.train()
+        torch.manual_seed(0)  # the same dropout masks and VAE noise
+        loss, _ = p.forward(dict(batch))
+        loss.backward()
+        losses.append(loss)
+    torch.testing.assert_close(losses[0], losses[1], rtol=1e-5, atol=1e-6)
+    grads = [dict(p.model.backbone.named_parameters())["layer2.0.conv1.weight"].grad for p in (policy, pairs)]
+    torch.testing.assert_close(grads[0], grads[1], rtol=1e-4, atol=1e-6)

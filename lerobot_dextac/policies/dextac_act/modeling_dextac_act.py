@@ -105,6 +105,45 @@ def use_dtype_keeping_batchnorm(module: nn.Module) -> None:
             use_dtype_keeping_batchnorm(child)
 
 
+class ConvAbsorbingFrozenBN(nn.Conv2d):
+    """A Conv2d whose following FrozenBatchNorm2d is computed inside it: one conv with the weight times the
+    BN scale and the BN shift as bias, recomputed every call, so training moves the conv weight exactly as
+    before. Spares two activation-sized passes (multiply, add) forward and backward per pair: 7 % of a
+    float32 training step on a CPU without bf16 units (docs/policy.md)."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        bn = self.__dict__["_absorbed_bn"]  # not a submodule: its buffers keep their checkpoint keys
+        scale = bn.weight * (bn.running_var + bn.eps).rsqrt()
+        shift = bn.bias - bn.running_mean * scale
+        if self.bias is not None:
+            shift = shift + self.bias * scale
+        return self._conv_forward(x, self.weight * scale.view(-1, 1, 1, 1), shift)
+
+
+class AbsorbedFrozenBatchNorm2d(DtypeKeepingFrozenBatchNorm2d):
+    """A FrozenBatchNorm2d whose conv computes it (ConvAbsorbingFrozenBN): passes its input through."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        return x
+
+
+def absorb_frozen_batchnorm(module: nn.Module) -> int:
+    """Let every bias-free Conv2d directly followed by a FrozenBatchNorm2d (ResNet conv/bn pairs) compute that
+    BN itself, by swapping both classes in place (same parameters, buffers and state-dict keys). Returns how
+    many pairs."""
+    absorbed = 0
+    children = list(module.named_children())
+    for (_, prev), (_, child) in zip(children, children[1:], strict=False):
+        if isinstance(child, FrozenBatchNorm2d) and type(prev) is nn.Conv2d:
+            prev.__class__ = ConvAbsorbingFrozenBN
+            prev.__dict__["_absorbed_bn"] = child
+            child.__class__ = AbsorbedFrozenBatchNorm2d
+            absorbed += 1
+    for child in module.children():
+        absorbed += absorb_frozen_batchnorm(child)
+    return absorbed
+
+
 class AttentionWithoutWeights(nn.MultiheadAttention):
     """nn.MultiheadAttention that never returns attention weights. ACT's layers only use the output,
     but the default need_weights=True computes and averages the full weight matrices and keeps
@@ -191,6 +230,7 @@ class DextacAct(ACT):
             config.pretrained_backbone_weights = weights_name
         self.backbone_pretrained = load_cached_backbone_weights(self.backbone, weights_name)
         use_dtype_keeping_batchnorm(self.backbone)
+        absorb_frozen_batchnorm(self.backbone)
         drop_attention_weights(self)
         use_cheap_mask_dropout(self)
 
@@ -306,6 +346,9 @@ def fold_frozen_batchnorm(module: nn.Module) -> int:
             conv_bias = prev.bias if prev.bias is not None else torch.zeros_like(bias)
             prev.weight.data.mul_(scale.view(-1, 1, 1, 1))
             prev.bias = nn.Parameter(conv_bias * scale + bias)
+            if isinstance(prev, ConvAbsorbingFrozenBN):  # the BN is in its weights now: a plain conv again
+                prev.__class__ = nn.Conv2d
+                del prev.__dict__["_absorbed_bn"]
             setattr(module, name, nn.Identity())
             folded += 1
     for child in module.children():

@@ -211,6 +211,8 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
         if len(contact) == 0:
             fail.append(f"episode {ep}: no frame with contact force > {CONTACT_FORCE_N} N")
             continue
+        if image_frames_per_episode <= 0:
+            continue  # images not checked (a slice [-0:] would take every contact frame)
         picks = contact[np.argsort(total[contact])[-image_frames_per_episode:]]
         items = {}
         for r in picks:

@@ -83,14 +83,32 @@ def camera_identity(camera: str) -> tuple[int, int, int]:
     raise ValueError(f"unknown DexTac camera {camera!r}")
 
 
+def frozen_bn_scale_shift(bn: FrozenBatchNorm2d) -> tuple[Tensor, Tensor]:
+    """(scale, shift) per channel of a frozen BatchNorm: y = x * scale + shift."""
+    scale = bn.weight * (bn.running_var + bn.eps).rsqrt()
+    return scale, bn.bias - bn.running_mean * scale
+
+
+def conv_bn_pairs(module: nn.Module) -> list[tuple[nn.Module, nn.Conv2d, str, FrozenBatchNorm2d]]:
+    """(parent, conv, bn name, bn) of every FrozenBatchNorm2d directly after a Conv2d among its parent's
+    children (ResNet's conv/bn pairs), depth first."""
+    pairs = []
+    children = list(module.named_children())
+    for (_, prev), (name, child) in zip(children, children[1:], strict=False):
+        if isinstance(child, FrozenBatchNorm2d) and isinstance(prev, nn.Conv2d):
+            pairs.append((module, prev, name, child))
+    for child in module.children():
+        pairs += conv_bn_pairs(child)
+    return pairs
+
+
 class DtypeKeepingFrozenBatchNorm2d(FrozenBatchNorm2d):
     """FrozenBatchNorm2d whose output keeps the input dtype. Torchvision's multiplies by a float32
     scale, which under bf16 autocast turns every activation back to float32 and makes the next conv
     cast it again (copies dominated the CPU training step)."""
 
     def forward(self, x: Tensor) -> Tensor:
-        scale = self.weight * (self.running_var + self.eps).rsqrt()
-        bias = self.bias - self.running_mean * scale
+        scale, bias = frozen_bn_scale_shift(self)
         return x * scale.to(x.dtype).view(1, -1, 1, 1) + bias.to(x.dtype).view(1, -1, 1, 1)
 
 
@@ -112,9 +130,8 @@ class ConvAbsorbingFrozenBN(nn.Conv2d):
     float32 training step on a CPU without bf16 units (docs/policy.md)."""
 
     def forward(self, x: Tensor) -> Tensor:
-        bn = self.__dict__["_absorbed_bn"]  # not a submodule: its buffers keep their checkpoint keys
-        scale = bn.weight * (bn.running_var + bn.eps).rsqrt()
-        shift = bn.bias - bn.running_mean * scale
+        # Not a submodule: its buffers keep their checkpoint keys.
+        scale, shift = frozen_bn_scale_shift(self.__dict__["_absorbed_bn"])
         if self.bias is not None:
             shift = shift + self.bias * scale
         return self._conv_forward(x, self.weight * scale.view(-1, 1, 1, 1), shift)
@@ -131,17 +148,12 @@ def absorb_frozen_batchnorm(module: nn.Module) -> int:
     """Let every bias-free Conv2d directly followed by a FrozenBatchNorm2d (ResNet conv/bn pairs) compute that
     BN itself, by swapping both classes in place (same parameters, buffers and state-dict keys). Returns how
     many pairs."""
-    absorbed = 0
-    children = list(module.named_children())
-    for (_, prev), (_, child) in zip(children, children[1:], strict=False):
-        if isinstance(child, FrozenBatchNorm2d) and type(prev) is nn.Conv2d:
-            prev.__class__ = ConvAbsorbingFrozenBN
-            prev.__dict__["_absorbed_bn"] = child
-            child.__class__ = AbsorbedFrozenBatchNorm2d
-            absorbed += 1
-    for child in module.children():
-        absorbed += absorb_frozen_batchnorm(child)
-    return absorbed
+    pairs = [(conv, bn) for _, conv, _, bn in conv_bn_pairs(module) if type(conv) is nn.Conv2d]
+    for conv, bn in pairs:
+        conv.__class__ = ConvAbsorbingFrozenBN
+        conv.__dict__["_absorbed_bn"] = bn
+        bn.__class__ = AbsorbedFrozenBatchNorm2d
+    return len(pairs)
 
 
 class AttentionWithoutWeights(nn.MultiheadAttention):
@@ -337,23 +349,17 @@ class DextacAct(ACT):
 def fold_frozen_batchnorm(module: nn.Module) -> int:
     """Fold every FrozenBatchNorm2d that directly follows a bias-free Conv2d (ResNet conv/bn pairs)
     into the conv's weight and bias, in place. Returns how many were folded."""
-    folded = 0
-    children = list(module.named_children())
-    for (_, prev), (name, child) in zip(children, children[1:], strict=False):
-        if isinstance(child, FrozenBatchNorm2d) and isinstance(prev, nn.Conv2d):
-            scale = child.weight * (child.running_var + child.eps).rsqrt()
-            bias = child.bias - child.running_mean * scale
-            conv_bias = prev.bias if prev.bias is not None else torch.zeros_like(bias)
-            prev.weight.data.mul_(scale.view(-1, 1, 1, 1))
-            prev.bias = nn.Parameter(conv_bias * scale + bias)
-            if isinstance(prev, ConvAbsorbingFrozenBN):  # the BN is in its weights now: a plain conv again
-                prev.__class__ = nn.Conv2d
-                del prev.__dict__["_absorbed_bn"]
-            setattr(module, name, nn.Identity())
-            folded += 1
-    for child in module.children():
-        folded += fold_frozen_batchnorm(child)
-    return folded
+    pairs = conv_bn_pairs(module)
+    for parent, conv, name, bn in pairs:
+        scale, bias = frozen_bn_scale_shift(bn)
+        conv_bias = conv.bias if conv.bias is not None else torch.zeros_like(bias)
+        conv.weight.data.mul_(scale.view(-1, 1, 1, 1))
+        conv.bias = nn.Parameter(conv_bias * scale + bias)
+        if isinstance(conv, ConvAbsorbingFrozenBN):  # the BN is in its weights now: a plain conv again
+            conv.__class__ = nn.Conv2d
+            del conv.__dict__["_absorbed_bn"]
+        setattr(parent, name, nn.Identity())
+    return len(pairs)
 
 
 class DextacActPolicy(ACTPolicy):

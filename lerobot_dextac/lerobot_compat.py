@@ -18,6 +18,7 @@ each function checks the layout it was written for and falls back (or says so) w
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import re
 import sys
@@ -82,13 +83,73 @@ def aggregate_datasets(*args, **kwargs):
         aggregate.aggregate_data = original
 
 
+_STATS_STATE = ("_count", "_mean", "_mean_of_squares", "_min", "_max", "_histograms", "_bin_edges",
+                "_num_quantile_bins")
+
+
+@functools.cache
+def counting_quantile_stats():
+    """LeRobot's ``RunningQuantileStats`` with uint8 pixels counted per value
+    (:mod:`lerobot_dextac.datasets.pixel_stats`): the same statistics, bit for bit, without its per-pixel
+    reductions and sorts. Anything else (floats, more pixels than a float32 sum holds exactly) is LeRobot's
+    own update. Its histogram re-binning, when a range widens, is vectorised. None when LeRobot's class
+    does not keep the state this was written for."""
+    import numpy as np
+    from lerobot.datasets.compute_stats import RunningQuantileStats
+
+    from lerobot_dextac.datasets import pixel_stats
+
+    probe = RunningQuantileStats()
+    if not (set(_STATS_STATE) <= set(vars(probe)) and callable(getattr(probe, "_adjust_histograms", None))):
+        return None
+
+    class CountingQuantileStats(RunningQuantileStats):
+        def update(self, batch: np.ndarray) -> None:
+            pixels = batch.reshape(-1, batch.shape[-1])
+            if (pixels.dtype != np.uint8 or not 2 <= len(pixels) <= pixel_stats.EXACT_SUM_MAX_PIXELS
+                    or (self._count and self._mean.size != pixels.shape[1])):
+                return super().update(batch)
+            counts = pixel_stats.channel_value_counts(pixels)
+            lo, hi = pixel_stats.value_range(counts)
+            mean = pixel_stats.float32_mean(counts)
+            # LeRobot's own expression: this float32 sum rounds, in numpy's order.
+            mean_of_squares = np.mean(pixels.astype(np.float32) ** 2, axis=0)
+            if self._count == 0:
+                self._mean, self._mean_of_squares, self._min, self._max = mean.copy(), mean_of_squares.copy(), lo, hi
+                self._histograms = [np.zeros(self._num_quantile_bins) for _ in range(len(lo))]
+                self._bin_edges = [np.linspace(lo[i] - 1e-10, hi[i] + 1e-10, self._num_quantile_bins + 1)
+                                   for i in range(len(lo))]
+            else:
+                widened = bool(np.any(hi > self._max) or np.any(lo < self._min))
+                self._max, self._min = np.maximum(self._max, hi), np.minimum(self._min, lo)
+                if widened:
+                    self._adjust_histograms()
+            self._count += len(pixels)
+            weight = len(pixels) / self._count
+            self._mean += (mean - self._mean) * weight
+            self._mean_of_squares += (mean_of_squares - self._mean_of_squares) * weight
+            for i, channel in enumerate(counts):
+                self._histograms[i] += pixel_stats.histogram(channel, self._bin_edges[i])
+
+        def _adjust_histograms(self) -> None:
+            for i, (hist, edges) in enumerate(zip(self._histograms, self._bin_edges, strict=True)):
+                padding = (self._max[i] - self._min[i]) * 1e-10
+                new_edges = np.linspace(self._min[i] - padding, self._max[i] + padding, self._num_quantile_bins + 1)
+                self._histograms[i] = pixel_stats.rebin_histogram(hist, edges, new_edges)
+                self._bin_edges[i] = new_edges
+
+    return CountingQuantileStats
+
+
 @contextlib.contextmanager
 def fast_episode_writes():
     """Within the block, LeRobot's writer (``save_episode``, ``LeRobotDataset.resume``) reads the episode
     metadata without its stats columns and embeds an episode's images in one ``datasets`` call: the same
-    tables and files, about 1.5 s less per saved episode of a DexTac dataset (see the table above). Left
-    as LeRobot's when its writer is not the one this was written for."""
-    from lerobot.datasets import dataset_metadata, dataset_writer, io_utils
+    tables and files, about 1.5 s less per saved episode of a DexTac dataset (see the table above). Its
+    running statistics (the streaming encoder's per-frame image stats among them) are
+    :func:`counting_quantile_stats`: the same figures. Left as LeRobot's when its writer is not the one
+    this was written for."""
+    from lerobot.datasets import compute_stats, dataset_metadata, dataset_writer, io_utils
 
     targets = [(dataset_metadata, "load_episodes"), (dataset_writer, "load_episodes"), (dataset_writer, "embed_images")]
     if not all(getattr(m, n, None) is getattr(io_utils, n, object()) for m, n in targets):
@@ -113,6 +174,12 @@ def fast_episode_writes():
         return dataset.with_format(**fmt)
 
     replaced = {"load_episodes": load_episodes, "embed_images": embed_images}
+    counting = counting_quantile_stats()
+    if counting is None:
+        logger.warning("lerobot_dextac: LeRobot's RunningQuantileStats changed; keeping its per-pixel image stats")
+    elif compute_stats.RunningQuantileStats is counting.__base__:
+        targets.append((compute_stats, "RunningQuantileStats"))  # looked up there by the encoder threads
+        replaced["RunningQuantileStats"] = counting
     saved = [(m, n, getattr(m, n)) for m, n in targets]
     for m, n in targets:
         setattr(m, n, replaced[n])

@@ -12,6 +12,8 @@ each function checks the layout it was written for and falls back (or says so) w
 | :func:`set_port_baudrate`, :func:`release_port_lock`: ``port_handler.baudrate`` and ``is_using`` of the Dynamixel SDK | the SDK opens the port at the handler's stored rate, and a transfer that raised leaves its lock set, so a torque-off after a failure would be refused | a ``baudrate`` argument to ``DynamixelMotorsBus.connect`` and a lock reset on error in ``MotorsBus`` |
 | :func:`aggregate_datasets`: LeRobot's ``aggregate_datasets`` with ``aggregate_data`` told the data holds images | for a dataset without PNG images (video, the demos' default) LeRobot copies the data files through pandas, which cannot write the (415, 3) marker-cloud arrays (``ArrowTypeError``); its image path reads and writes them through ``datasets`` with the features schema. (``convert_image_to_video_dataset`` has the same pandas round trip) | use the ``datasets`` read/write with ``hf_features`` for every dataset in ``aggregate_data`` (and in ``dataset_tools._copy_data_without_images``) |
 | :func:`fast_episode_writes` (around ``lerobot-dextac-demos``' writing): ``load_episodes`` of ``dataset_metadata``/``dataset_writer`` reads only the columns it keeps, and ``embed_images`` of ``dataset_writer`` embeds a whole episode in one call | ``load_episodes`` loads every ``stats/*`` column through ``datasets`` and then drops them: building the ``Features`` of about 200 per-element stats columns of the marker clouds is 1.3 s of every ``LeRobotDataset.resume``. ``embed_images`` maps ``embed_table_storage`` row by row, which rebuilds the ``Features`` of the whole schema per frame (about 10 ms), with or without images. Same tables, same files | ``load_nested_dataset(..., columns=...)`` from ``load_episodes``; ``map(embed_table_storage, batched=True)`` (or skip it when the features hold no image) |
+| :func:`counting_quantile_stats` (installed by ``fast_episode_writes``): a subclass of ``compute_stats.RunningQuantileStats`` that sets its private running state from uint8 value counts and re-bins its histograms vectorised | the streaming encoder updates one per camera with every frame: 3 ms of numpy per 96x128 image under the GIL, 23 ms per DexTac frame (7 cameras), twice the AV1 encoding; the Python loop over 5000 bins per re-binning. The same stats, bit for bit | count uint8 pixels per value in ``RunningQuantileStats.update`` (``np.bincount``) and vectorise ``_adjust_histograms`` |
+| :func:`blocking_streaming_encoder` (built by ``LeRobotDataset._build_streaming_encoder`` within ``fast_episode_writes``): ``StreamingVideoEncoder.feed_frame`` puts into its private per-camera queue without a timeout | LeRobot drops a frame that waits 0.1 s for a full encoder queue and only logs it: every later frame of that video then sits one step early against the data. A simulation can wait for its encoder | a ``drop_frames_when_behind: bool`` (``encoder_queue_timeout_s``) option of ``StreamingVideoEncoder`` / ``LeRobotDataset.create`` |
 | :func:`add_views_to_live_display`: reads ``log_rerun_data.blueprint`` | ``--display_data`` lays out the images and scalars it logs and nothing else; the robot's 3-D marker clouds need their views added to that layout | a hook for a robot to contribute rerun views (or ``log_rerun_data`` accepting extra views) |
 """
 
@@ -141,14 +143,62 @@ def counting_quantile_stats():
     return CountingQuantileStats
 
 
+def blocking_streaming_encoder(fps: int, rgb_encoder, depth_encoder, queue_maxsize: int, encoder_threads):
+    """LeRobot's ``StreamingVideoEncoder`` whose ``feed_frame`` waits for room in the camera's queue where
+    LeRobot's drops the frame after 0.1 s (its other methods as they are). For a simulated recording,
+    which can wait: a dropped frame shifts the rest of that episode's video one frame against the data."""
+    import queue as queue_module
+
+    from lerobot.datasets.video_utils import StreamingVideoEncoder
+
+    class BlockingStreamingVideoEncoder(StreamingVideoEncoder):
+        def feed_frame(self, video_key, image) -> None:
+            frames, thread = self._frame_queues.get(video_key), self._threads.get(video_key)
+            while self._episode_active and frames is not None and thread.is_alive():
+                try:
+                    frames.put(image, timeout=1.0)
+                    return
+                except queue_module.Full:
+                    continue
+            super().feed_frame(video_key, image)  # LeRobot's errors: no episode, or a dead encoder thread
+
+    return BlockingStreamingVideoEncoder(fps=fps, rgb_encoder=rgb_encoder, depth_encoder=depth_encoder,
+                                         queue_maxsize=queue_maxsize, encoder_threads=encoder_threads)
+
+
+@contextlib.contextmanager
+def _frames_never_dropped():
+    """Within the block, every ``LeRobotDataset`` built with ``streaming_encoding`` encodes with
+    :func:`blocking_streaming_encoder`."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.datasets.video_utils import StreamingVideoEncoder
+
+    original = LeRobotDataset.__dict__.get("_build_streaming_encoder")
+    if not isinstance(original, staticmethod) or not {"_frame_queues", "_threads", "_episode_active"} <= set(
+            vars(StreamingVideoEncoder(fps=30))):
+        logger.warning("lerobot_dextac: LeRobot's streaming encoder changed; it may drop frames that wait 0.1 s")
+        yield
+        return
+
+    def build(fps, rgb_encoder, depth_encoder, encoder_queue_maxsize, encoder_threads):
+        return blocking_streaming_encoder(fps, rgb_encoder, depth_encoder, encoder_queue_maxsize, encoder_threads)
+
+    LeRobotDataset._build_streaming_encoder = staticmethod(build)
+    try:
+        yield
+    finally:
+        LeRobotDataset._build_streaming_encoder = original
+
+
 @contextlib.contextmanager
 def fast_episode_writes():
     """Within the block, LeRobot's writer (``save_episode``, ``LeRobotDataset.resume``) reads the episode
     metadata without its stats columns and embeds an episode's images in one ``datasets`` call: the same
     tables and files, about 1.5 s less per saved episode of a DexTac dataset (see the table above). Its
     running statistics (the streaming encoder's per-frame image stats among them) are
-    :func:`counting_quantile_stats`: the same figures. Left as LeRobot's when its writer is not the one
-    this was written for."""
+    :func:`counting_quantile_stats`: the same figures. Its streaming encoder waits for the codec instead of
+    dropping frames (:func:`blocking_streaming_encoder`). Each part is left as LeRobot's when LeRobot's
+    code is not the one it was written for."""
     from lerobot.datasets import compute_stats, dataset_metadata, dataset_writer, io_utils
 
     targets = [(dataset_metadata, "load_episodes"), (dataset_writer, "load_episodes"), (dataset_writer, "embed_images")]
@@ -184,7 +234,8 @@ def fast_episode_writes():
     for m, n in targets:
         setattr(m, n, replaced[n])
     try:
-        yield
+        with _frames_never_dropped():
+            yield
     finally:
         for m, n, original in saved:
             setattr(m, n, original)

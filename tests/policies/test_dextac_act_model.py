@@ -14,7 +14,7 @@ from lerobot.utils.constants import OBS_STATE
 from lerobot_dextac.features import FORCE_SLICE, JOINT_SLICE, TACTILE_CAMERAS
 from lerobot_dextac.policies.dextac_act import DextacActPolicy
 from lerobot_dextac.policies.dextac_act.configuration_dextac_act import image_key
-from lerobot_dextac.policies.dextac_act.modeling_dextac_act import fold_frozen_batchnorm
+from lerobot_dextac.policies.dextac_act.fast_layers import fold_frozen_batchnorm
 
 from dextac_policy_helpers import build, first_batch, training_dataset
 
@@ -245,7 +245,7 @@ def test_imagenet_weights_used_only_from_local_cache(tmp_path, monkeypatch, capl
 
 
 def test_cheap_mask_dropout_is_dropout():
-    from lerobot_dextac.policies.dextac_act.modeling_dextac_act import CheapMaskDropout
+    from lerobot_dextac.policies.dextac_act.fast_layers import CheapMaskDropout
 
     drop = CheapMaskDropout(0.1).train()
     x = torch.ones(1000, 1000, requires_grad=True)
@@ -264,7 +264,7 @@ def test_convs_absorbing_their_frozen_batchnorm_train_as_the_pairs_do(dextac_dat
 
     from torch import nn
 
-    from lerobot_dextac.policies.dextac_act.modeling_dextac_act import (
+    from lerobot_dextac.policies.dextac_act.fast_layers import (
         ConvAbsorbingFrozenBN,
         DtypeKeepingFrozenBatchNorm2d,
     )

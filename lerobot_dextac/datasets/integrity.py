@@ -1,7 +1,8 @@
 """Integrity checks of a recorded DexTac dataset (loads it with ``LeRobotDataset``).
 
-Checked: per-episode frame counts (metadata, rows, the demos' sidecar log), frame indices 0..n-1 and
-30 Hz timestamps, force/CoP in ``observation.state`` against eqs. (1)-(4) on the stored marker clouds (with
+Checked: per-episode frame counts (metadata, rows, the demos' sidecar log, and the frames each video
+file really holds for the episode: a streaming encoder that fell behind may have dropped some), frame
+indices 0..n-1 and 30 Hz timestamps, force/CoP in ``observation.state`` against eqs. (1)-(4) on the stored marker clouds (with
 the reference clouds, gain and threshold stored in ``meta/dextac_biotip.json`` when the dataset was
 written; within what the clouds' 10 um storage steps allow), and tactile images that actually show
 something during contact (not blank, and different from the same finger's least-pressed frame).
@@ -148,6 +149,22 @@ def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.n
     return out
 
 
+def video_frame_times_s(path: Path) -> np.ndarray:
+    """Presentation times (s) of every frame stored in a video file, sorted (packets only: nothing decoded)."""
+    import av
+
+    with av.open(str(path)) as container:
+        stream = container.streams.video[0]
+        times = [float(p.pts * p.time_base) for p in container.demux(stream) if p.pts is not None]
+    return np.sort(np.asarray(times))
+
+
+def video_frames_in_episode(times_s: np.ndarray, from_s: float, to_s: float) -> int:
+    """Frames of a file whose times fall in one episode's [from, to) segment (half a frame of slack)."""
+    half = 0.5 / FPS
+    return int(np.count_nonzero((times_s >= from_s - half) & (times_s < to_s - half)))
+
+
 def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_per_episode: int = 3,
                   expected_frames: dict[int, int] | None = None) -> IntegrityReport:
     """Run every check; returns a report (``report.ok``, ``report.failures``)."""
@@ -177,6 +194,8 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
     if has_markers and tactile is None:
         logger.warning("%s has no %s: recomputing force/CoP with today's reference dome and gain", root, "meta/dextac_biotip.json")
     ep_lengths = {int(e["episode_index"]): int(e["length"]) for e in ds.meta.episodes}
+    segments = {int(e["episode_index"]): e for e in ds.meta.episodes}
+    file_times: dict[Path, np.ndarray] = {}
     if len(ep_lengths) != rep.episodes:
         fail.append(f"{len(ep_lengths)} episode records but total_episodes={rep.episodes}")
     for ep, length in sorted(ep_lengths.items()):
@@ -185,6 +204,16 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
             fail.append(f"episode {ep}: {len(rows)} rows, metadata says {length}")
         if expected_frames is not None and expected_frames.get(ep, length) != length:
             fail.append(f"episode {ep}: {length} frames, the recording log says {expected_frames[ep]}")
+        for key in ds.meta.video_keys:
+            path = root / ds.meta.get_video_file_path(ep, key)
+            if path not in file_times:
+                file_times[path] = video_frame_times_s(path)
+            seg = segments[ep]
+            n = video_frames_in_episode(file_times[path], float(seg[f"videos/{key}/from_timestamp"]),
+                                        float(seg[f"videos/{key}/to_timestamp"]))
+            if n != length:
+                fail.append(f"episode {ep}: {key} holds {n} video frames for its {length} frames (an encoder that "
+                            "fell behind drops frames, and the later ones then show earlier moments)")
         fi = data["frame_index"][rows]
         if not np.array_equal(fi, np.arange(len(rows))):
             fail.append(f"episode {ep}: frame_index is not 0..{len(rows) - 1}")

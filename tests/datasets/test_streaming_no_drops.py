@@ -46,3 +46,26 @@ def test_slow_codec_loses_no_frame(tmp_path, slow_codec):
     stock = video_utils.StreamingVideoEncoder(**settings)
     frames, _ = _encode(stock, tmp_path / "stock")
     assert frames < FRAMES  # the control: LeRobot's encoder drops them
+
+
+@pytest.mark.slow
+def test_integrity_check_finds_dropped_video_frames_and_the_demos_drop_none(tmp_path, slow_codec):
+    # The same slow codec under a whole recording: LeRobot's own writer (record_size without
+    # fast_episode_writes) drops frames once its 30-frame queues are full, and the integrity check names
+    # them; lerobot-dextac-demos' writer drops none.
+    from lerobot_dextac.datasets.integrity import check_dataset
+    from lerobot_dextac.scripts.demos import DemosVideoEncoderConfig, record_size
+
+    kwargs = dict(size_ml=30, episodes=1, repo_id="local/drops", image_hw=(48, 64), seed=3, start="grasped",
+                  max_frames=40, use_videos=True, streaming_encoding=True, rgb_encoder=DemosVideoEncoderConfig(),
+                  encoder_threads=1)
+
+    def video_failures(root):
+        return [f for f in check_dataset(root, "local/drops", image_frames_per_episode=0).failures
+                if "video frames" in f]
+
+    record_size.__wrapped__(root=tmp_path / "stock", **kwargs)
+    stock = video_failures(tmp_path / "stock")
+    assert stock and all(f.startswith("episode 0: observation.images.") for f in stock), stock
+    record_size(root=tmp_path / "demos", **kwargs)
+    assert video_failures(tmp_path / "demos") == []

@@ -2,10 +2,11 @@
 
 Checked: per-episode frame counts (metadata, rows, the demos' sidecar log, and the frames each video
 file really holds for the episode: a streaming encoder that fell behind may have dropped some), frame
-indices 0..n-1 and 30 Hz timestamps, force/CoP in ``observation.state`` against eqs. (1)-(4) on the stored marker clouds (with
-the reference clouds, gain and threshold stored in ``meta/dextac_biotip.json`` when the dataset was
-written; within what the clouds' 10 um storage steps allow), and tactile images that actually show
-something during contact (not blank, and different from the same finger's least-pressed frame).
+indices 0..n-1 and 30 Hz timestamps, force/CoP in ``observation.state`` against eqs. (1)-(4) on the
+stored marker clouds (with the reference clouds, gain and threshold stored in ``meta/dextac_biotip.json``
+when the dataset was written; within what the clouds' 10 um storage steps allow), and tactile images that
+actually show something during contact (not blank, and different from the same finger's least-pressed
+frame).
 """
 
 from __future__ import annotations

@@ -3,8 +3,9 @@ LeRobot's ``RunningQuantileStats`` computes pixel by pixel.
 
 LeRobot's streaming video encoder updates one running-statistics object per camera with every frame:
 mean, mean of squares, min and max along the pixel axis, and a 5000-bin histogram per channel for the
-quantiles. For 96x128 RGB that is about 3 ms of numpy per image, held under the GIL: 23 ms per frame of
-a DexTac recording (7 cameras), twice what the AV1 encoder itself costs. A uint8 channel holds at most
+quantiles. For 96x128 RGB that is about 3 ms of numpy per image in the encoder threads: 23 ms of CPU per
+frame of a DexTac recording (7 cameras), twice what the AV1 encoder itself costs, on the cores the
+simulation needs. A uint8 channel holds at most
 256 distinct values, so one ``bincount`` gives the min, the max, the sum and every histogram count exactly.
 The mean of squares is the one figure whose float32 rounding depends on the summation order; the caller
 keeps LeRobot's own expression for it.

@@ -194,8 +194,8 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
     tactile = read_biotip_meta(root)
     if has_markers and tactile is None:
         logger.warning("%s has no %s: recomputing force/CoP with today's reference dome and gain", root, "meta/dextac_biotip.json")
-    ep_lengths = {int(e["episode_index"]): int(e["length"]) for e in ds.meta.episodes}
-    segments = {int(e["episode_index"]): e for e in ds.meta.episodes}
+    segments = {int(e["episode_index"]): e for e in ds.meta.episodes}  # one pass: each row formats ~200 stats
+    ep_lengths = {ep: int(e["length"]) for ep, e in segments.items()}
     file_times: dict[Path, np.ndarray] = {}
     if len(ep_lengths) != rep.episodes:
         fail.append(f"{len(ep_lengths)} episode records but total_episodes={rep.episodes}")

@@ -190,6 +190,22 @@ def test_inference_copy_follows_weight_updates(dextac_dataset):
     assert (after - before).abs().max() > 1e-3
 
 
+def test_select_action_predicts_in_eval_mode_after_train_was_called_mid_queue(dextac_dataset):
+    # select_action does not switch to eval on every tick (ACT does); the chunk prediction must.
+    policy, pre, _ = build(dextac_dataset, n_action_steps=3)
+    obs = pre(_observation(dextac_dataset, policy, batch_size=1))
+    policy.eval()
+    expected = policy.predict_action_chunk(obs)[0, :3]
+    policy.reset()
+    policy.train()  # dropout and the VAE path on: a chunk predicted in this mode would differ
+    served = [policy.select_action(obs) for _ in range(3)]
+    policy.train()
+    served += [policy.select_action(obs) for _ in range(3)]  # the second chunk, after train() mid-queue
+    assert not policy.training
+    for got in (torch.cat(served[:3]), torch.cat(served[3:])):
+        torch.testing.assert_close(got, expected, atol=1e-6, rtol=0)
+
+
 def test_bf16_autocast_training_matches_float32_loss_curve(dextac_dataset):
     curves = {}
     for autocast in (False, True):

@@ -371,7 +371,8 @@ class DextacActPolicy(ACTPolicy):
             )
         if self.config.temporal_ensemble_coeff is not None:
             return super().select_action(batch)
-        self.eval()
+        # No self.eval() per tick as ACT does: it walks all ~190 modules (0.7 ms a tick on the EPYC) though
+        # popping the queue runs no layer; predict_action_chunk switches to eval before it predicts.
         if len(self._action_queue) == 0:
             # ACT's queue, with every action tagged by its chunk: the postprocessor anchors Δq at the
             # joints of the observation that predicted the chunk, whatever else the caller resets.

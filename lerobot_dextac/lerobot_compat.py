@@ -86,23 +86,25 @@ def aggregate_datasets(*args, **kwargs):
 
 
 _STATS_STATE = ("_count", "_mean", "_mean_of_squares", "_min", "_max", "_histograms", "_bin_edges",
-                "_num_quantile_bins")
+                "_num_quantile_bins", "_quantile_list")
+_STATS_METHODS = ("_adjust_histograms", "_update_histograms", "_compute_quantiles")
 
 
 @functools.cache
 def counting_quantile_stats():
     """LeRobot's ``RunningQuantileStats`` with uint8 pixels counted per value
     (:mod:`lerobot_dextac.datasets.pixel_stats`): the same statistics, bit for bit, without its per-pixel
-    reductions and sorts. Anything else (floats, more pixels than a float32 sum holds exactly) is LeRobot's
-    own update. Its histogram re-binning, when a range widens, is vectorised. None when LeRobot's class
-    does not keep the state this was written for."""
+    reductions and sorts. Anything else (floats, more pixels than a float32 sum holds exactly) takes
+    LeRobot's own update, with each column's histogram one binary search and its quantiles one cumulative
+    sum (:mod:`lerobot_dextac.datasets.column_stats`). Its histogram re-binning, when a range widens, is
+    vectorised. None when LeRobot's class does not keep the state this was written for."""
     import numpy as np
     from lerobot.datasets.compute_stats import RunningQuantileStats
 
-    from lerobot_dextac.datasets import pixel_stats
+    from lerobot_dextac.datasets import column_stats, pixel_stats
 
     probe = RunningQuantileStats()
-    if not (set(_STATS_STATE) <= set(vars(probe)) and callable(getattr(probe, "_adjust_histograms", None))):
+    if not (set(_STATS_STATE) <= set(vars(probe)) and all(callable(getattr(probe, m, None)) for m in _STATS_METHODS)):
         return None
 
     class CountingQuantileStats(RunningQuantileStats):
@@ -139,6 +141,23 @@ def counting_quantile_stats():
                 new_edges = np.linspace(self._min[i] - padding, self._max[i] + padding, self._num_quantile_bins + 1)
                 self._histograms[i] = pixel_stats.rebin_histogram(hist, edges, new_edges)
                 self._bin_edges[i] = new_edges
+
+        def _update_histograms(self, batch: np.ndarray) -> None:
+            for i, (hist, edges) in enumerate(zip(self._histograms, self._bin_edges, strict=True)):
+                if np.isfinite(edges[-1] - edges[0]):
+                    hist += column_stats.column_histogram(batch[:, i], edges)
+                else:  # NaN or infinite edges: np.histogram's own rules (and errors)
+                    hist += np.histogram(batch[:, i], bins=edges)[0]
+
+        def _compute_quantiles(self) -> list[np.ndarray]:
+            targets = np.array([q * self._count for q in self._quantile_list])
+            columns = [column_stats.histogram_quantiles(h, e, targets)
+                       for h, e in zip(self._histograms, self._bin_edges, strict=True)]
+            values = np.stack([v for v, _ in columns], axis=1)  # (quantiles, columns)
+            interpolated = np.stack([m for _, m in columns], axis=1)
+            # LeRobot gathers numpy scalars per quantile: float64 if one was interpolated, else the edges' dtype.
+            edge_dtype = self._bin_edges[0].dtype
+            return [row if mask.any() else row.astype(edge_dtype) for row, mask in zip(values, interpolated, strict=True)]
 
     return CountingQuantileStats
 

@@ -9,22 +9,7 @@ from lerobot.datasets.compute_stats import RunningQuantileStats
 from lerobot_dextac.datasets import column_stats
 from lerobot_dextac.lerobot_compat import counting_quantile_stats
 
-
-def _feed(batches, **kwargs):
-    ours, theirs = counting_quantile_stats()(**kwargs), RunningQuantileStats(**kwargs)
-    for b in batches:
-        ours.update(b)
-        theirs.update(b)
-    return ours, theirs
-
-
-def _assert_same(ours, theirs):
-    a, b = ours.get_statistics(), theirs.get_statistics()
-    assert a.keys() == b.keys()
-    for key in a:
-        assert a[key].dtype == b[key].dtype and np.array_equal(a[key], b[key], equal_nan=True), (key, a[key], b[key])
-    for h1, h2 in zip(ours._histograms, theirs._histograms, strict=True):
-        assert np.array_equal(h1, h2)
+from quantile_stats_helpers import assert_same, feed
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
@@ -40,21 +25,21 @@ def test_float_columns_are_lerobots(seed, dtype):
         rng.normal(size=n) * 1e-6 + 40.0,  # a narrow range far from zero (marker positions, mm)
     ]
     batch = np.stack(cols, axis=1).astype(dtype)
-    _assert_same(*_feed([batch]))
+    assert_same(*feed([batch]))
     # Later batches that widen the ranges (re-binning) and that stay inside them.
-    _assert_same(*_feed([batch, batch * 3.0 - 1.0, batch[: max(2, n // 3)]]))
+    assert_same(*feed([batch, batch * 3.0 - 1.0, batch[: max(2, n // 3)]]))
 
 
 def test_quantiles_keep_lerobots_dtype_when_none_is_interpolated():
     batch = np.r_[np.zeros(99), 1.0].astype(np.float32)[:, None]  # every quantile is the first edge
-    ours, theirs = _feed([batch])
-    _assert_same(ours, theirs)
+    ours, theirs = feed([batch])
+    assert_same(ours, theirs)
     assert theirs.get_statistics()["q50"].dtype == np.float32
 
 
 def test_non_finite_columns_take_numpys_histogram():
     batch = np.array([[0.0, 1.0], [np.nan, 2.0], [1.0, 3.0]], dtype=np.float32)
-    _assert_same(*_feed([batch]))
+    assert_same(*feed([batch]))
 
 
 def test_episode_stats_of_a_dextac_frame_are_lerobots(monkeypatch):

@@ -8,22 +8,7 @@ from lerobot.datasets.compute_stats import RunningQuantileStats
 from lerobot_dextac.datasets import pixel_stats
 from lerobot_dextac.lerobot_compat import counting_quantile_stats
 
-
-def _feed(batches):
-    ours, theirs = counting_quantile_stats()(), RunningQuantileStats()
-    for b in batches:
-        ours.update(b)
-        theirs.update(b)
-    return ours, theirs
-
-
-def _assert_same(ours, theirs):
-    a, b = ours.get_statistics(), theirs.get_statistics()
-    assert a.keys() == b.keys()
-    for key in a:
-        assert a[key].dtype == b[key].dtype and np.array_equal(a[key], b[key]), (key, a[key], b[key])
-    for h1, h2, e1, e2 in zip(ours._histograms, theirs._histograms, ours._bin_edges, theirs._bin_edges, strict=True):
-        assert np.array_equal(h1, h2) and np.array_equal(e1, e2)
+from quantile_stats_helpers import assert_same, feed
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -35,24 +20,24 @@ def test_counted_image_stats_are_lerobots(seed):
         lo = int(rng.integers(0, 200))
         hi = int(rng.integers(lo + 1, 257))
         batches.append(rng.integers(lo, hi, size=(int(rng.integers(2, 96 * 128)), 3), dtype=np.uint8))
-    ours, theirs = _feed(batches)
+    ours, theirs = feed(batches)
     assert ours._count == theirs._count > 0
-    _assert_same(ours, theirs)
+    assert_same(ours, theirs)
 
 
 def test_constant_images_and_extreme_values():
     const = np.full((500, 3), 7, dtype=np.uint8)
-    _assert_same(*_feed([const, const]))  # min == max: every edge equals the value
+    assert_same(*feed([const, const]))  # min == max: every edge equals the value
     ends = np.array([[0, 255, 128]] * 10 + [[255, 0, 128]] * 3, dtype=np.uint8)
-    _assert_same(*_feed([const, ends, const]))
+    assert_same(*feed([const, ends, const]))
 
 
 def test_floats_and_large_batches_take_lerobots_update():
     rng = np.random.default_rng(0)
     floats = [rng.normal(size=(300, 4)).astype(np.float32) * s for s in (1.0, 3.0, 0.5)]
-    _assert_same(*_feed(floats))  # LeRobot's update, with the vectorised re-binning
+    assert_same(*feed(floats))  # LeRobot's update, with the vectorised re-binning
     big = rng.integers(0, 256, size=(pixel_stats.EXACT_SUM_MAX_PIXELS + 1, 3), dtype=np.uint8)
-    _assert_same(*_feed([big, big[:1000]]))
+    assert_same(*feed([big, big[:1000]]))
 
 
 def test_pixel_count_helpers():

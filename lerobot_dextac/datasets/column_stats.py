@@ -4,8 +4,8 @@
 LeRobot computes an episode's statistics when the episode is saved: per column a 5000-bin histogram
 (``np.histogram`` with explicit edges: a sort, 5001 binary searches and a diff) and five quantiles (a
 cumulative sum and a search per quantile). A DexTac frame has about 1300 such columns (joints, forces,
-CoPs, 3 x 415 marker-validity flags, ...), so that is about 0.6 s per demonstration of 139 frames, one
-tenth of its recording time. Here each column costs one binary search of its values in its edges, and
+CoPs, marker clouds, marker-validity flags), so that was 0.5-0.7 s per demonstration of 139 frames, about
+a tenth of its recording time on 2 cores. Here each column costs one binary search of its values in its edges, and
 one cumulative sum for all five quantiles. Counts are integers and every float operation is LeRobot's
 own, in its order and dtype, so the results are the same bit for bit.
 """

@@ -15,15 +15,16 @@ from __future__ import annotations
 import numpy as np
 
 
-def column_histogram(values: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """``np.histogram(values, bins=edges)[0]`` for finite, non-decreasing ``edges``: bins closed on the left,
-    the last one on both sides; values outside the edges (and NaN) are not counted. int64 counts."""
+def column_histogram(values: np.ndarray, edges: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """``np.histogram(values, bins=edges, weights=weights)[0]`` for finite, non-decreasing ``edges``: bins
+    closed on the left, the last one on both sides; values outside the edges (and NaN) are not counted.
+    int64 counts, or float64 sums of ``weights``."""
     bins = len(edges) - 1
     index = np.searchsorted(edges, values, side="right") - 1
     last = edges[-1]
     index[values == last] = bins - 1
     inside = (index >= 0) & (values <= last)
-    return np.bincount(index[inside], minlength=bins)
+    return np.bincount(index[inside], weights=None if weights is None else weights[inside], minlength=bins)
 
 
 def histogram_quantiles(hist: np.ndarray, edges: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

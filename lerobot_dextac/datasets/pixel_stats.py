@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lerobot_dextac.datasets.column_stats import column_histogram
+
 # Every uint8 value, as LeRobot's statistics see it (it promotes pixels to float32 first).
 PIXEL_VALUES_F32 = np.arange(256, dtype=np.float32)
 # Pixels per channel whose float32 sum is exact in any order (every partial sum an integer below 2**24).
@@ -49,13 +51,10 @@ def float32_mean(counts: np.ndarray) -> np.ndarray:
 
 def histogram(counts: np.ndarray, edges: np.ndarray) -> np.ndarray:
     """``np.histogram(pixels_of_one_channel.astype(np.float32), bins=edges)[0]`` (as float64) from that
-    channel's 256 counts: every pixel of one value falls in the same bin. numpy's bins are closed on the
-    left, the last one on both sides; values outside the edges are not counted."""
-    bins = len(edges) - 1
-    index = np.searchsorted(edges, PIXEL_VALUES_F32, side="right") - 1
-    index[PIXEL_VALUES_F32 == edges[-1]] = bins - 1
-    inside = (index >= 0) & (PIXEL_VALUES_F32 <= edges[-1]) & (counts > 0)
-    return np.bincount(index[inside], weights=counts[inside], minlength=bins)
+    channel's 256 counts: every pixel of one value falls in the same bin, by numpy's bin rules
+    (:func:`lerobot_dextac.datasets.column_stats.column_histogram`)."""
+    present = counts > 0
+    return column_histogram(PIXEL_VALUES_F32[present], edges, weights=counts[present])
 
 
 def rebin_histogram(hist: np.ndarray, old_edges: np.ndarray, new_edges: np.ndarray) -> np.ndarray:

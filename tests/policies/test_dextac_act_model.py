@@ -154,6 +154,14 @@ def test_compiled_inference_matches_the_eager_copy(dextac_dataset):
     torch.testing.assert_close(policy.predict_action_chunk(obs), compiled, atol=0, rtol=0)
     policy.config.compile_inference = False
     eager = policy.predict_action_chunk(obs)
+    # The eager call filled the shared copy's caches: the compiled graph must not depend on them
+    # (a recompile there cost 12-26 s per switch).
+    policy.config.compile_inference = True
+    with torch._dynamo.config.patch(error_on_recompile=True):
+        again = policy.predict_action_chunk(obs)
+    assert not policy._compile_failed
+    torch.testing.assert_close(again, compiled, atol=0, rtol=0)
+    policy.config.compile_inference = False
     policy.config.fast_inference = False
     reference = policy.predict_action_chunk(obs)
     # Both bf16 paths stay within the same noise of the float32 network (normalized units).

@@ -144,12 +144,15 @@ class DextacAct(ACT):
 
     def _image_pos_embed(self, fmap: Tensor) -> Tensor:
         """(h*w, D) 2-D sinusoidal embedding of one feature map, cached per size/dtype/device."""
+        # A compiled graph folds the embedding into a constant and never reads the cache: a lookup
+        # there would make torch guard on the dict, and an eager call that fills it recompile the graph.
+        compiling = torch.compiler.is_compiling()
         key = (fmap.shape[-2], fmap.shape[-1], fmap.dtype, fmap.device)
-        if key in self._img_pos_cache:
+        if not compiling and key in self._img_pos_cache:
             return self._img_pos_cache[key]
         pos = self.encoder_cam_feat_pos_embed(fmap[:1].float()).to(fmap.dtype)  # (1, D, h, w)
         pos = einops.rearrange(pos, "1 d h w -> (h w) d")
-        if not torch.compiler.is_compiling():  # a compiled graph folds it into a constant instead
+        if not compiling:
             self._img_pos_cache[key] = pos
         return pos
 

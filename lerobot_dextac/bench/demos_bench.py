@@ -7,12 +7,18 @@ as it is, ``record_size`` without ``lerobot_compat.fast_episode_writes``, and it
 The simulation alone (the same robot, teacher and marker clouds with nothing written) is the ceiling.
 Real-time factor = simulated seconds / wall seconds, the robot's connect and the dataset's creation
 included: what a user waits for.
+
+The ceiling of each setting is the lower of two bounds: its CPU time (this process, encoder threads
+included) spread perfectly over every core this process may use, and the simulation alone, which
+makes one frame after another on one thread. A target above the ceiling needs less work per frame,
+not better scheduling.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import tempfile
 import time
@@ -49,6 +55,12 @@ def _simulation_only(episodes: int, seed: int, image_hw, max_frames: int) -> int
     return frames
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process (every thread) and its finished children."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def run_demos_bench(args) -> dict:
     from lerobot_dextac.features import DEFAULT_IMAGE_HW, FPS
     from lerobot_dextac.scripts.demos import DemosDatasetConfig, DemosVideoEncoderConfig, record_size
@@ -68,14 +80,16 @@ def run_demos_bench(args) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="dextac_demos_bench_"))
     frames = {}
     try:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu_s()
         frames["simulation_only"] = _simulation_only(n, seed, DEFAULT_IMAGE_HW, args.demos_max_frames)
         out["demos.simulation_only.wall_s"] = time.perf_counter() - t0
+        out["demos.simulation_only.cpu_s"] = _cpu_s() - c0
         for name, (record, kwargs) in settings.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), _cpu_s()
             summary = record(30, n, tmp / name, f"local/bench_{name}", seed=seed, image_hw=DEFAULT_IMAGE_HW,
                              max_frames=args.demos_max_frames, **kwargs)
             out[f"demos.{name}.wall_s"] = time.perf_counter() - t0
+            out[f"demos.{name}.cpu_s"] = _cpu_s() - c0
             frames[name] = summary["frames"]
             shutil.rmtree(tmp / name)
     finally:
@@ -85,11 +99,19 @@ def run_demos_bench(args) -> dict:
     sim_s = frames["simulation_only"] / FPS
     out["demos.frames"] = frames["simulation_only"]
     out["demos.simulated_s"] = round(sim_s, 2)
+    cores = len(os.sched_getaffinity(0))
+    out["demos.cores"] = cores
     for name in ("simulation_only", *settings):
         out[f"demos.{name}.real_time_factor"] = sim_s / out[f"demos.{name}.wall_s"]
+        out[f"demos.{name}.cpu_ms_per_frame"] = 1000.0 * out[f"demos.{name}.cpu_s"] / out["demos.frames"]
+    for name in ("simulation_only", *settings):
+        all_cores = cores * sim_s / out[f"demos.{name}.cpu_s"]
+        out[f"demos.{name}.ceiling_real_time_factor"] = min(all_cores, out["demos.simulation_only.real_time_factor"])
     for name in ("video", "png"):
         out[f"demos.{name}.speedup_vs_lerobot_defaults"] = (out[f"demos.{name}_lerobot_defaults.wall_s"]
                                                          / out[f"demos.{name}.wall_s"])
         out[f"demos.{name}.target_5x_met"] = out[f"demos.{name}.real_time_factor"] >= TARGET_REAL_TIME_FACTOR
+        out[f"demos.{name}.target_5x_reachable"] = (out[f"demos.{name}.ceiling_real_time_factor"]
+                                                    >= TARGET_REAL_TIME_FACTOR)
     out["demos.load_avg_1min_after"] = round(os.getloadavg()[0], 2)
     return out

@@ -8,6 +8,9 @@ dextac_act as configured (torch.compile'd frozen copy; its first call, compile i
 apart) and as ``dextac_act_eager`` (same copy, compile off). The two
 policies alternate step by step so bursts of load from other jobs hit both alike. Reported: medians,
 bests (min time: the closest to an idle machine) and process CPU time, with the load average.
+Then the ceiling (``compute_ceiling``): the network's operations over this CPU's matrix-multiply
+rate, the fastest step and chunk any dense implementation could reach here, and whether the
+targets fit under it.
 """
 
 from __future__ import annotations
@@ -16,6 +19,9 @@ import argparse
 import os
 import statistics
 import time
+
+TARGET_TRAIN_SPEEDUP = 3.0  # issue 15: the model step >= 3x stock ACT
+TARGET_CHUNK_MS = 20.0  # issue 15: chunk prediction <= 20 ms median at batch 1
 
 
 def add_policy_bench_arguments(parser: argparse.ArgumentParser) -> None:
@@ -170,6 +176,52 @@ def run_policy_bench(args) -> dict:
     res["policy.load_avg_1min_before_after"] = f"{load_before:.2f} / {load_after:.2f}"
     res["policy.fast_inference_max_abs_dev_normalized"] = float((fast_chunk - ref_chunk).abs().max())
     res["policy.eager_fast_inference_max_abs_dev_normalized"] = float((eager_chunk - ref_chunk).abs().max())
-    res["policy.target_train_2x_met"] = bool(res["policy.train_speedup_vs_act"] >= 2.0)
-    res["policy.target_chunk_20ms_met"] = bool(res["policy.dextac_act.chunk_ms_batch1"] <= 20.0)
+    res.update(_ceiling(policies, train_batch, obs, res))
+    res["policy.target_train_3x_met"] = bool(res["policy.train_speedup_vs_act"] >= TARGET_TRAIN_SPEEDUP)
+    res["policy.target_chunk_20ms_met"] = bool(res["policy.dextac_act.chunk_ms_batch1"] <= TARGET_CHUNK_MS)
     return res
+
+
+def _ceiling(policies, train_batch, obs, res: dict) -> dict:
+    """The same network's operations over this CPU's matrix-multiply rate, in the float types
+    dextac_act computes in here: the fastest step and chunk any dense implementation could reach
+    (``bench/compute_ceiling.py``), and whether the targets fit under it. Counted on stock ACT, whose
+    layers PyTorch's counter knows (dextac_act's fused attention is the same arithmetic)."""
+    import torch
+
+    from lerobot_dextac.bench.compute_ceiling import count_gflop, gemm_gflops
+    from lerobot_dextac.policies.dextac_act.cpu_dtype import cpu_inference_dtype, use_cpu_bf16_autocast
+
+    stock, cfg = policies["stock_act"], policies["dextac_act"].config
+    stock.train()
+
+    def train_pass():
+        loss, _ = stock.forward(train_batch)
+        loss.backward()
+
+    train_gflop = count_gflop(train_pass)
+    stock.zero_grad(set_to_none=True)
+    stock.eval()
+    chunk_gflop = count_gflop(lambda: stock.predict_action_chunk(obs))
+    train_dtype = torch.bfloat16 if use_cpu_bf16_autocast(cfg.cpu_bf16_autocast) else torch.float32
+    infer_dtype = cpu_inference_dtype(cfg.inference_dtype)
+    rates = {dt: gemm_gflops(dt) for dt in {torch.float32, train_dtype, infer_dtype}}
+    step_floor_s = train_gflop / rates[train_dtype]
+    chunk_floor_ms = 1000.0 * chunk_gflop / rates[infer_dtype]
+    bs = len(train_batch["action"])
+    out = {f"policy.cpu_gemm_gflops_{str(dt).removeprefix('torch.')}": r for dt, r in rates.items()}
+    out |= {
+        "policy.ceiling_dtypes_train_infer": f"{str(train_dtype).removeprefix('torch.')} / "
+                                             f"{str(infer_dtype).removeprefix('torch.')}",
+        "policy.network_train_gflop_per_step": train_gflop,
+        "policy.network_chunk_gflop": chunk_gflop,
+        "policy.dextac_act.train_step_floor_s": step_floor_s,
+        "policy.dextac_act.chunk_ms_floor": chunk_floor_ms,
+        # Measured against the ceiling: 1.0 would be every multiply at the big product's rate.
+        "policy.dextac_act.train_fraction_of_ceiling": step_floor_s * res["policy.dextac_act.train_samples_per_s"] / bs,
+        "policy.dextac_act.chunk_fraction_of_ceiling": chunk_floor_ms / res["policy.dextac_act.chunk_ms_batch1"],
+        "policy.train_speedup_vs_act_ceiling": bs / res["policy.stock_act.train_samples_per_s"] / step_floor_s,
+    }
+    out["policy.target_train_3x_reachable"] = bool(out["policy.train_speedup_vs_act_ceiling"] >= TARGET_TRAIN_SPEEDUP)
+    out["policy.target_chunk_20ms_reachable"] = bool(chunk_floor_ms <= TARGET_CHUNK_MS)
+    return out

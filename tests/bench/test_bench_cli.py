@@ -18,6 +18,12 @@ def test_policy_bench_prints_both_ratios(tmp_path, capsys):
     results = json.loads(out.read_text())
     for key in ("policy.train_speedup_vs_act", "policy.chunk_speedup_vs_act"):
         assert key in printed and results[key] > 0
+    # The ceiling: a tiny network runs far below the big matrix product's rate, never above it.
+    assert results["policy.network_train_gflop_per_step"] > results["policy.network_chunk_gflop"] > 0
+    for part in ("train", "chunk"):
+        assert 0 < results[f"policy.dextac_act.{part}_fraction_of_ceiling"] < 1
+    assert results["policy.train_speedup_vs_act_ceiling"] > results["policy.train_speedup_vs_act"]
+    assert isinstance(results["policy.target_chunk_20ms_reachable"], bool)
 
 
 def test_sim_bench_splits_the_control_step(tmp_path):
@@ -78,4 +84,11 @@ def test_demos_bench_records_the_same_demonstrations_per_setting(tmp_path):
     assert res["demos.frames"] == 12  # every setting recorded the same 2 x 6 frames (checked by the bench)
     for name in ("simulation_only", "video", "video_lerobot_defaults", "png", "png_lerobot_defaults"):
         assert res[f"demos.{name}.real_time_factor"] > 0
-    assert {"demos.video.speedup_vs_lerobot_defaults", "demos.png.target_5x_met"} <= set(res)
+        # The work bound: no wall clock beats the CPU time spread over every core.
+        all_cores = res["demos.cores"] * res["demos.simulated_s"] / res[f"demos.{name}.cpu_s"]
+        assert res[f"demos.{name}.real_time_factor"] <= all_cores * 1.01
+        assert res[f"demos.{name}.ceiling_real_time_factor"] == pytest.approx(
+            min(all_cores, res["demos.simulation_only.real_time_factor"]), rel=0.02)
+        assert res[f"demos.{name}.cpu_ms_per_frame"] > 0
+    assert {"demos.video.speedup_vs_lerobot_defaults", "demos.png.target_5x_met",
+            "demos.video.target_5x_reachable"} <= set(res)

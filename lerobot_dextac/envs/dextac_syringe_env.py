@@ -42,10 +42,6 @@ from lerobot_dextac.features import (
 
 logger = logging.getLogger(__name__)
 
-# Headless default: without a display MuJoCo's default GLFW backend cannot open a context.
-if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "egl"
-
 ACTION_DIM = len(ACTION_KEYS)
 STATE_DIM = len(STATE_KEYS)
 OUTCOME_REWARD = {"success": 1.0, "partial": 0.5, "failure": 0.0}

@@ -155,7 +155,7 @@ def test_compiled_inference_matches_the_eager_copy(dextac_dataset):
     policy.config.compile_inference = False
     eager = policy.predict_action_chunk(obs)
     # The eager call filled the shared copy's caches: the compiled graph must not depend on them
-    # (a recompile there cost 12-26 s per switch).
+    # (a recompile there took 11.9 s on the tiny bench config).
     policy.config.compile_inference = True
     with torch._dynamo.config.patch(error_on_recompile=True):
         again = policy.predict_action_chunk(obs)

@@ -18,16 +18,18 @@ def _one_core() -> None:
         pass
 
 
-def run_sim_bench(hw: tuple[int, int] = (96, 128), n_steps: int = 150, syringe_ml: int = 30) -> dict:
+def run_sim_bench(hw: tuple[int, int] = (96, 128), n_steps: int = 150, syringe_ml: int = 30,
+                  seed: int = 1000) -> dict:
     """Times physics (16 substeps), the three gel models, the fixed-camera render and the six tactile
-    images for ``n_steps`` control steps of a teaching episode (contacts present for most of them)."""
+    images for ``n_steps`` control steps of a teaching episode (contacts present for most of them);
+    ``seed`` draws the teacher's style and the syringe (figures: >= 1000)."""
     _one_core()
     import mujoco
 
     from lerobot_dextac.sim.teacher import ScriptedTeacher
     from lerobot_dextac.sim.world import CONTROL_HZ, DextacSim, SimConfig
 
-    sim = DextacSim(SimConfig(syringe_ml=syringe_ml, seed=0, mode="teaching", fixed_camera_hw=hw, tactile_hw=hw))
+    sim = DextacSim(SimConfig(syringe_ml=syringe_ml, seed=seed, mode="teaching", fixed_camera_hw=hw, tactile_hw=hw))
     teacher = ScriptedTeacher(sim)
     sim.render_fixed()  # create the renderer outside the timing
     sim.render_tactile()
@@ -50,6 +52,7 @@ def run_sim_bench(hw: tuple[int, int] = (96, 128), n_steps: int = 150, syringe_m
     total = float(np.median(np.sum([parts[k] for k in parts], axis=0)))
     out[f"sim_{hw[0]}x{hw[1]}_step_total_ms"] = total
     out[f"sim_{hw[0]}x{hw[1]}_real_time_factor"] = (1000.0 / CONTROL_HZ) / total
+    out["sim_seed"] = seed
     out["mujoco_version"] = mujoco.__version__
     sim.close()
     return out

@@ -22,7 +22,7 @@ def _inputs(kin, rng: np.random.Generator, n: int) -> list[tuple[np.ndarray, np.
 
 
 def run_controller_bench(
-    n_steps: int = 300, modes: tuple[str, ...] = ("position", "force", "force_cop"), seed: int = 0
+    n_steps: int = 300, modes: tuple[str, ...] = ("position", "force", "force_cop"), seed: int = 1000
 ) -> dict:
     """Time ``TactileController.step`` per mode on ``n_steps`` grasp-like inputs (after a warm-up).
 
@@ -38,7 +38,7 @@ def run_controller_bench(
     kin = HandKinematics()
     build_s = time.perf_counter() - t0
     inputs = _inputs(kin, np.random.default_rng(seed), n_steps)
-    result: dict = {"controller_build_s": build_s, "controller_n_steps": n_steps}
+    result: dict = {"controller_build_s": build_s, "controller_n_steps": n_steps, "controller_seed": seed}
     for mode in modes:
         ctrl = TactileController(TactileControllerConfig(mode=mode), kinematics=kin)
         for args in inputs[: min(20, n_steps)]:  # warm-up

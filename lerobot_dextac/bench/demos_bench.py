@@ -4,7 +4,7 @@ The same demonstrations (30 mL, open start, deterministic per seed) are recorded
 each storage (PNG in parquet, and the default: AV1 GOP 10 encoded while the simulation runs), once
 as ``lerobot-dextac-demos`` ships and once with LeRobot's defaults (``*_lerobot_defaults``: its writer
 as it is, ``record_size`` without ``lerobot_compat.fast_episode_writes``, and its encoder threads).
-The simulation alone (the same robot, teacher and marker clouds with nothing written) is the ceiling.
+The simulation alone (the same robot, teacher and marker clouds with nothing written) bounds them all.
 Real-time factor = simulated seconds / wall seconds, the robot's connect and the dataset's creation
 included: what a user waits for.
 

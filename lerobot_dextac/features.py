@@ -61,6 +61,11 @@ def marker_valid_key(finger: str) -> str:
     return f"observation.tactile.{finger}_markers_valid"
 
 
+# Dataset key of the per-finger CoP validity flags, (3,) uint8 in FINGERS order: 1 where that fingertip's CoP in
+# observation.state (and, frame for frame, in action) is a measured contact location, 0 where there was no
+# contact and the CoP holds the defined NO_CONTACT_COP_MM (tactile.biotip.cop_is_valid gives the rule).
+COP_VALID_KEY = "observation.tactile.cop_valid"
+
 DEFAULT_IMAGE_HW: tuple[int, int] = (96, 128)  # default (height, width) of every camera; paper: 480x640
 PAPER_IMAGE_HW: tuple[int, int] = (480, 640)
 FPS = 30

@@ -48,6 +48,7 @@ from lerobot_dextac.controller.config_tactile_controller import (  # noqa: F401 
 from lerobot_dextac.controller.kinematics import HandKinematics, servo_force_limit
 from lerobot_dextac.servo import ServoSettings
 from lerobot_dextac.features import COP_SLICE, FINGERS, FORCE_SLICE, JOINT_SLICE, N_JOINTS, STATE_KEYS
+from lerobot_dextac.tactile.biotip import cop_is_valid
 
 logger = logging.getLogger(__name__)
 
@@ -179,8 +180,10 @@ class TactileController:
             depth = min(np.clip(f_d[i], 0.0, cfg.max_force_n) / k, cfg.max_normal_correction_m)
             x_f[i] = x_p[i] + depth * direction
             x_r[i] = x_f[i]
-            # Eq. 10, only in contact: CoP away from contact means nothing (the gel reads its rest CoP).
-            if modes[i] == "force_cop" and in_contact[i]:
+            # Eq. 10, only in contact and towards a C_d taught in contact: a CoP away from contact means
+            # nothing (the gel reads the defined no-contact CoP), and a C_d that comes with an F_d below the
+            # CoP floor was never a contact location (the policy's CoP loss skips such frames).
+            if modes[i] == "force_cop" and in_contact[i] and cop_is_valid(f_d[i]):
                 shift = (-cfg.cop_gain * 1e-3) * (c_d[i] - c_t[i])  # sensor-frame (x, y), m
                 n = np.hypot(shift[0], shift[1])
                 if n > cfg.max_tangential_correction_m:

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_dextac.features import (
+    COP_VALID_KEY,
     FINGERS,
     FPS,
     marker_cloud_key,
@@ -36,6 +37,10 @@ FLOAT_SLACK_MM = 1e-5  # float32 rounding of a ~10 mm coordinate (1e-6 mm) and t
 # The rounding errors of the markers summed by eq. (3) are independent and uniform (the tracker's 0.01 mm
 # noise dithers them): their sum stays within this many standard deviations.
 ROUNDING_SUM_SIGMAS = 6.0
+# Eq. (4)'s CoP is a mean of pressed markers, so it stays inside the gel's footprint (its outermost reference
+# marker, 9.85 mm from the dome axis) up to how far the markers slide sideways. Estimate: under 1 mm; the
+# largest tangential marker displacement in the demo datasets is measured in docs/recording.md.
+GEL_EDGE_SLACK_MM = 1.0
 CONTACT_FORCE_N = 0.3  # frames above this count as "in contact" for the image check
 IMAGE_MIN_STD = 3.0  # grey levels: a blank or constant image fails
 # Contact moves only the dots under the contact: at least this fraction of the pixels (and 4) must differ
@@ -82,34 +87,53 @@ def stored_clouds(columns: dict[str, np.ndarray], tactile: dict | None = None) -
     return {f: decode_marker_cloud(columns[marker_cloud_key(f)], columns[marker_valid_key(f)], refs[f]) for f in FINGERS}
 
 
-def _mean_bounds(base: np.ndarray, ambiguous: np.ndarray, fallback: float) -> tuple[float, float]:
-    """Smallest and largest mean of ``base`` plus any subset of ``ambiguous`` (1-D), ``fallback`` being the
-    value when the set is empty (eq. 4 then averages every valid marker). The extremes are means of base plus
-    the k smallest (largest) ambiguous values, so checking every k is exact."""
+def _mean_bounds(base: np.ndarray, ambiguous: np.ndarray, min_count: int) -> tuple[float, float]:
+    """Smallest and largest mean of ``base`` plus any subset of ``ambiguous`` (1-D) that holds at least
+    ``min_count`` values (the contact gate); (nan, nan) when no subset does. The extremes are means of base
+    plus the k smallest (largest) ambiguous values, so checking every k is exact."""
     s, n = float(base.sum()), len(base)
     k = np.arange(len(ambiguous) + 1)
+    allowed = n + k >= max(int(min_count), 1)
+    if not allowed.any():
+        return float("nan"), float("nan")
 
     def means(values):
-        m = (s + np.concatenate([[0.0], np.cumsum(values)])) / np.maximum(n + k, 1)
-        if n == 0:
-            m[0] = fallback
-        return m
+        return ((s + np.concatenate([[0.0], np.cumsum(values)])) / np.maximum(n + k, 1))[allowed]
 
     ascending = np.sort(ambiguous)
     return float(means(ascending).min()), float(means(ascending[::-1]).max())
 
 
+def gate_parameters(tactile: dict | None) -> tuple[int, float] | None:
+    """(min_contact_markers, cop_min_force_n) a dataset's tactile sidecar recorded; None for a sidecar written
+    before the contact gate existed (its CoP labels were never gated); today's defaults without a sidecar."""
+    from lerobot_dextac.tactile import biotip
+
+    if tactile is None:
+        return biotip.MIN_CONTACT_MARKERS, biotip.COP_MIN_FORCE_N
+    if "min_contact_markers" not in tactile or "cop_min_force_n" not in tactile:
+        return None
+    return int(tactile["min_contact_markers"]), float(tactile["cop_min_force_n"])
+
+
+def gel_radius_mm(reference_mm: np.ndarray) -> float:
+    """Radius (mm, sensor xy plane) of the gel's footprint: the outermost reference marker. Eq. (4)'s CoP, a
+    mean of marker positions, cannot leave it by more than the markers' own displacement."""
+    return float(np.nanmax(np.hypot(reference_mm[:, 0], reference_mm[:, 1])))
+
+
 def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.ndarray],
                      tactile: dict | None = None, position_error_mm: float | None = None) -> dict[str, np.ndarray]:
-    """How far the stored force (N) and CoP (mm, worst of x/y) lie outside what eqs. (2)-(4) can give on
-    the stored clouds (T, 415, 3), each coordinate known to ``position_error_mm`` (default: half the 10 um
-    storage step, plus float32 slack). Zero when consistent; a cloud joined to the wrong frame, or a
-    corrupted force, shows as a positive error. Bounds: a marker within that error of the press threshold
-    may be pressed or not (both counted, exactly); the rounding errors of the pressed markers' z sum stay
-    within ROUNDING_SUM_SIGMAS standard deviations. Also ``force_dev_n``/``cop_dev_mm``: |stored - eqs. (1)-(4)
-    on the stored clouds| as they are, what the storage step actually changed. ``tactile``: the dataset's
-    ``meta/dextac_biotip.json`` (reference clouds, gain, threshold); None = today's defaults (reference
-    dome). Shapes (T, 3)."""
+    """How far the stored force (N) and CoP (mm, worst of x/y) lie outside what the gated eqs. (2)-(4) can give
+    on the stored clouds (T, 415, 3), each coordinate known to ``position_error_mm`` (default: half the 10 um
+    storage step, plus float32 slack). Zero when consistent; a cloud joined to the wrong frame, a corrupted
+    force, or a CoP stored without contact shows as a positive error. Bounds: a marker within that error of the
+    press threshold may be pressed or not (both counted, exactly), so the contact gate may be passed or not;
+    the rounding errors of the pressed markers' z sum stay within ROUNDING_SUM_SIGMAS standard deviations. A
+    stored force below the CoP floor must come with the defined no-contact CoP. Also ``force_dev_n``/
+    ``cop_dev_mm``: |stored - eqs. (1)-(4) on the stored clouds| as they are, what the storage step actually
+    changed. ``tactile``: the dataset's ``meta/dextac_biotip.json`` (reference clouds, gain, threshold, gate);
+    None = today's defaults (reference dome). Shapes (T, 3)."""
     from lerobot_dextac.datasets.schema import MARKER_STEP_MM, reference_clouds
     from lerobot_dextac.tactile import biotip
 
@@ -119,6 +143,8 @@ def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.n
     refs = reference_clouds(tactile)
     gain = (tactile or {}).get("force_gain_n_per_mm", biotip.FORCE_GAIN_N_PER_MM)
     thr = (tactile or {}).get("press_threshold_mm", biotip.PRESS_THRESHOLD_MM)
+    min_markers, min_force = gate_parameters(tactile) or (biotip.MIN_CONTACT_MARKERS, biotip.COP_MIN_FORCE_N)
+    no_contact = np.asarray(biotip.NO_CONTACT_COP_MM, np.float64)
     idx = {n: i for i, n in enumerate(names)}
     t = len(state)
     out = {k: np.zeros((t, len(FINGERS))) for k in ("force_n", "cop_mm", "force_dev_n", "cop_dev_mm")}
@@ -129,25 +155,67 @@ def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.n
             cloud = np.asarray(clouds[f][r], np.float64)
             stored_f = float(state[r, idx[f"{f}.force_n"]])
             stored_c = np.array([state[r, idx[f"{f}.cop_x_mm"]], state[r, idx[f"{f}.cop_y_mm"]]], np.float64)
-            reading = biotip.read_markers(cloud, ref, threshold_mm=thr, force_gain_n_per_mm=gain_f)
+            reading = biotip.read_markers(cloud, ref, threshold_mm=thr, force_gain_n_per_mm=gain_f,
+                                          min_contact_markers=min_markers, cop_min_force_n=min_force)
             out["force_dev_n"][r, j] = abs(reading.force_n - stored_f)
             out["cop_dev_mm"][r, j] = float(np.max(np.abs(reading.cop_mm - stored_c)))
             valid = np.isfinite(cloud).all(axis=-1)
             norm = np.linalg.norm(np.nan_to_num(cloud - ref), axis=-1)
             sure = valid & (norm > thr + e_norm)
             maybe = valid & ~sure & (norm + e_norm > thr)
+            contact_possible = sure.sum() + maybe.sum() >= min_markers
+            no_contact_possible = sure.sum() < min_markers
             press_z = -np.nan_to_num(cloud[:, 2] - ref[:, 2])  # eq. (3)'s -dP_z: > 0 under compression
             spread = ROUNDING_SUM_SIGMAS * sigma * np.sqrt(sure.sum())
-            f_lo = press_z[sure].sum() - spread + np.minimum(0.0, press_z[maybe] - e).sum()
-            f_hi = press_z[sure].sum() + spread + np.maximum(0.0, press_z[maybe] + e).sum()
-            out["force_n"][r, j] = max(0.0, gain_f * f_lo - stored_f, stored_f - gain_f * f_hi)
-            err_c = 0.0
+            f_lo = gain_f * (press_z[sure].sum() - spread + np.minimum(0.0, press_z[maybe] - e).sum())
+            f_hi = gain_f * (press_z[sure].sum() + spread + np.maximum(0.0, press_z[maybe] + e).sum())
+            err_f = np.inf
+            if contact_possible:
+                err_f = max(0.0, f_lo - stored_f, stored_f - f_hi)
+            if no_contact_possible:
+                err_f = min(err_f, abs(stored_f))
+            out["force_n"][r, j] = err_f
+            if not biotip.cop_is_valid(stored_f, min_force):
+                out["cop_mm"][r, j] = float(np.max(np.abs(stored_c - no_contact)))  # a CoP without contact
+                continue
+            err_c = float(np.max(np.abs(stored_c - no_contact))) if not contact_possible else 0.0
             for axis in (0, 1):
+                if not contact_possible:
+                    break
                 x = cloud[:, axis]
-                lo, hi = _mean_bounds(x[sure], x[maybe], float(x[valid].mean()) if valid.any() else 0.0)
+                lo, hi = _mean_bounds(x[sure], x[maybe], min_markers)
                 err_c = max(err_c, lo - e - stored_c[axis], stored_c[axis] - hi - e)
             out["cop_mm"][r, j] = err_c
     return out
+
+
+def cop_label_problem(vectors: np.ndarray, names: list[str], tactile: dict | None = None) -> str | None:
+    """What is wrong with the CoP labels of state or action rows (T, 20), or None: a CoP stored where the
+    force says no contact (it must be the defined NO_CONTACT_COP_MM), or a CoP off the gel (farther from the
+    dome axis than the gel's outermost reference marker plus GEL_EDGE_SLACK_MM)."""
+    from lerobot_dextac.datasets.schema import reference_clouds
+    from lerobot_dextac.tactile import biotip
+
+    min_force = (gate_parameters(tactile) or (None, biotip.COP_MIN_FORCE_N))[1]
+    idx = {n: i for i, n in enumerate(names)}
+    refs = reference_clouds(tactile)
+    for f in FINGERS:
+        force = vectors[:, idx[f"{f}.force_n"]]
+        cop = vectors[:, [idx[f"{f}.cop_x_mm"], idx[f"{f}.cop_y_mm"]]]
+        invalid = ~biotip.cop_is_valid(force, min_force)
+        stray = invalid & (np.abs(cop - np.asarray(biotip.NO_CONTACT_COP_MM)).max(axis=1) > COP_TOL_MM)
+        if stray.any():
+            r = int(np.flatnonzero(stray)[0])
+            return (f"has {int(stray.sum())} {f} CoP values without contact (first: frame {r}, F = {force[r]:.4f} N, "
+                    f"CoP = {cop[r].round(2).tolist()} mm; below {min_force} N the CoP must be "
+                    f"{list(biotip.NO_CONTACT_COP_MM)})")
+        edge = gel_radius_mm(refs[f]) + GEL_EDGE_SLACK_MM
+        off = np.hypot(cop[:, 0], cop[:, 1]) > edge
+        if off.any():
+            r = int(np.flatnonzero(off)[0])
+            return (f"has {int(off.sum())} {f} CoP values off the gel (first: frame {r}, {np.hypot(*cop[r]):.2f} mm from "
+                    f"the dome axis; the gel ends within {edge:.1f} mm)")
+    return None
 
 
 def video_frame_times_s(path: Path) -> np.ndarray:
@@ -171,7 +239,7 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
     """Run every check; returns a report (``report.ok``, ``report.failures``)."""
     from lerobot.datasets import LeRobotDataset
 
-    from lerobot_dextac.datasets.schema import read_biotip_meta, read_episode_log
+    from lerobot_dextac.datasets.schema import BIOTIP_META, cop_valid_flags, read_biotip_meta, read_episode_log
 
     root = Path(root)
     ds = LeRobotDataset(repo_id, root=root)
@@ -183,7 +251,9 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
     idx = {n: i for i, n in enumerate(names)}
     marker_keys = [k for f in FINGERS for k in (marker_cloud_key(f), marker_valid_key(f))]
     has_markers = all(k in ds.meta.features for k in marker_keys)
-    cols = ["episode_index", "frame_index", "timestamp", "observation.state"] + (marker_keys if has_markers else [])
+    has_flags = COP_VALID_KEY in ds.meta.features
+    cols = (["episode_index", "frame_index", "timestamp", "observation.state", "action"]
+            + (marker_keys if has_markers else []) + ([COP_VALID_KEY] if has_flags else []))
     table = ds.hf_dataset.select_columns(cols).with_format("numpy")
     data = {c: np.asarray(table[c]) for c in cols}
     if len(data["episode_index"]) != rep.frames:
@@ -192,6 +262,9 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
         log = read_episode_log(root)
         expected_frames = {e["episode_index"]: e["frames"] for e in log} if log else None
     tactile = read_biotip_meta(root)
+    if tactile is not None and gate_parameters(tactile) is None:
+        fail.append(f"{root / BIOTIP_META} has no contact gate (min_contact_markers, cop_min_force_n): recorded before "
+                    "CoP labels were gated, so frames without contact may carry a CoP; record it again")
     if has_markers and tactile is None:
         logger.warning("%s has no %s: recomputing force/CoP with today's reference dome and gain", root, "meta/dextac_biotip.json")
     segments = {int(e["episode_index"]): e for e in ds.meta.episodes}  # one pass: each row formats ~200 stats
@@ -221,6 +294,12 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
         ts = data["timestamp"][rows]
         if not np.allclose(ts, np.arange(len(rows)) / FPS, atol=1e-4):
             fail.append(f"episode {ep}: timestamps are not frame_index/{FPS} s")
+        for column in ("observation.state", "action"):
+            problem = cop_label_problem(np.asarray(data[column][rows], np.float64), names, tactile)
+            if problem:
+                fail.append(f"episode {ep}: {column} {problem}")
+        if has_flags and not np.array_equal(data[COP_VALID_KEY][rows], cop_valid_flags(data["observation.state"][rows], names)):
+            fail.append(f"episode {ep}: {COP_VALID_KEY} disagrees with the stored forces (tactile.biotip.cop_is_valid)")
         if has_markers:
             clouds = stored_clouds({k: data[k][rows] for k in marker_keys}, tactile)
             errs = force_cop_errors(data["observation.state"][rows], names, clouds, tactile)

@@ -9,7 +9,8 @@ in no log is an error naming it: no dataset gets a partial set of clouds.
 The columns are added with LeRobot's ``dataset_tools.add_features`` (into a new folder, then swapped in:
 the original is kept until the new one loads), with LeRobot's own per-episode and aggregated stats, in
 the layout ``lerobot-dextac-demos`` writes (``observation.tactile.<finger>_markers_disp_10um`` (415, 3) int16
-displacements from the reference cloud, 0 for lost markers, and ``..._markers_valid`` (415,) uint8).
+displacements from the reference cloud, 0 for lost markers, ``..._markers_valid`` (415,) uint8, and the
+per-finger CoP validity flags ``observation.tactile.cop_valid`` (3,) uint8 from the episode's forces).
 """
 
 from __future__ import annotations
@@ -22,12 +23,13 @@ import numpy as np
 
 from lerobot_dextac.datasets.schema import (
     BIOTIP_META,
+    cop_valid_flags,
     encode_marker_cloud,
     marker_features,
     read_biotip_meta,
     write_biotip_meta,
 )
-from lerobot_dextac.features import FINGERS, marker_cloud_key, marker_valid_key
+from lerobot_dextac.features import COP_VALID_KEY, FINGERS, marker_cloud_key, marker_valid_key
 from lerobot_dextac.robots.gex_dextac.marker_log import find_sessions, read_session
 from lerobot_dextac.tactile.biotip import dome_markers
 
@@ -100,6 +102,8 @@ def add_markers_from_logs(root: str | Path, log_dirs, repo_id: str = "local/dext
     for i, f in enumerate(FINGERS):
         features[marker_cloud_key(f)] = (clouds[i], dict(feats[marker_cloud_key(f)]))
         features[marker_valid_key(f)] = (valid[i], dict(feats[marker_valid_key(f)]))
+    names = ds.meta.features["observation.state"]["names"]
+    features[COP_VALID_KEY] = (cop_valid_flags(state, names), dict(feats[COP_VALID_KEY]))
     work = root.with_name(root.name + ".adding-markers")
     old = root.with_name(root.name + ".before-markers")
     for p in (work, old):
@@ -108,7 +112,7 @@ def add_markers_from_logs(root: str | Path, log_dirs, repo_id: str = "local/dext
     add_features(ds, features, output_dir=work, repo_id=ds.repo_id)
     _copy_sidecars(root, work)
     if tactile and not (work / BIOTIP_META).is_file():
-        write_biotip_meta(work, tactile["reference_mm"], tactile["force_gain_n_per_mm"], tactile["press_threshold_mm"])
+        write_biotip_meta(work, **tactile)
     _write_marker_stats(work, {k: v[0] for k, v in features.items()}, ep_index, compute_episode_stats, aggregate_stats)
     root.rename(old)
     try:

@@ -14,6 +14,7 @@ from lerobot.utils.feature_utils import hw_to_dataset_features
 from lerobot_dextac.features import (
     ACTION_KEYS,
     CAMERAS,
+    COP_VALID_KEY,
     DEFAULT_IMAGE_HW,
     FINGERS,
     FIXED_CAMERA,
@@ -48,11 +49,25 @@ def hardware_features(fixed_camera_hw=DEFAULT_IMAGE_HW, tactile_hw=DEFAULT_IMAGE
 
 
 def marker_features() -> dict:
+    """The tactile features that LeRobot's ``hw_to_dataset_features`` cannot carry (it knows scalars and
+    images): the three marker clouds with their masks, and the per-finger CoP validity flags."""
     feats = {}
     for f in FINGERS:
         feats[marker_cloud_key(f)] = {"dtype": "int16", "shape": (N_MARKERS, 3), "names": ["marker", "dxyz_10um"]}
         feats[marker_valid_key(f)] = {"dtype": "uint8", "shape": (N_MARKERS,), "names": None}
+    feats[COP_VALID_KEY] = {"dtype": "uint8", "shape": (len(FINGERS),), "names": list(FINGERS)}
     return feats
+
+
+def cop_valid_flags(state, names=STATE_KEYS):
+    """(..., 3) uint8 CoP validity flags (:data:`COP_VALID_KEY`) of state rows (..., len(names)): the rule of
+    ``tactile.biotip.cop_is_valid`` on each finger's stored force."""
+    import numpy as np
+
+    from lerobot_dextac.tactile.biotip import cop_is_valid
+
+    idx = [list(names).index(f"{f}.force_n") for f in FINGERS]
+    return cop_is_valid(np.asarray(state, np.float64)[..., idx]).astype(np.uint8)
 
 
 def encode_marker_cloud(cloud_mm, reference_mm):
@@ -153,13 +168,19 @@ def read_episode_log(root: str | Path) -> list[dict]:
 
 
 def write_biotip_meta(root: str | Path, reference_mm: dict, force_gain_n_per_mm: float | dict[str, float],
-                      press_threshold_mm: float) -> None:
-    """``force_gain_n_per_mm``: one gain, or one per finger (real sensors calibrated apart)."""
+                      press_threshold_mm: float, min_contact_markers: int | None = None,
+                      cop_min_force_n: float | None = None) -> None:
+    """``force_gain_n_per_mm``: one gain, or one per finger (real sensors calibrated apart). The contact gate
+    (``min_contact_markers``, ``cop_min_force_n``; None: biotip's defaults) is recorded beside them."""
+    from lerobot_dextac.tactile import biotip
+
     path = Path(root) / BIOTIP_META
     gain = ({f: float(g) for f, g in force_gain_n_per_mm.items()} if isinstance(force_gain_n_per_mm, dict)
             else float(force_gain_n_per_mm))
     path.write_text(json.dumps({
         "force_gain_n_per_mm": gain, "press_threshold_mm": float(press_threshold_mm),
+        "min_contact_markers": int(biotip.MIN_CONTACT_MARKERS if min_contact_markers is None else min_contact_markers),
+        "cop_min_force_n": float(biotip.COP_MIN_FORCE_N if cop_min_force_n is None else cop_min_force_n),
         "reference_markers_mm": {f: [[round(float(v), 6) for v in p] for p in ref] for f, ref in reference_mm.items()},
     }))
 
@@ -176,7 +197,9 @@ def reference_clouds(tactile: dict | None) -> dict:
 
 
 def read_biotip_meta(root: str | Path) -> dict | None:
-    """The sidecar as {force_gain_n_per_mm, press_threshold_mm, reference_markers_mm: {finger: (415, 3)}}."""
+    """The sidecar as {force_gain_n_per_mm, press_threshold_mm, min_contact_markers, cop_min_force_n,
+    reference_markers_mm: {finger: (415, 3)}}. A sidecar written before the contact gate lacks its two keys:
+    its CoP labels were never gated, and the integrity check says so."""
     path = Path(root) / BIOTIP_META
     if not path.is_file():
         return None

@@ -40,11 +40,13 @@ from lerobot.configs.video import RGBEncoderConfig
 from lerobot_dextac.datasets.schema import (
     BIOTIP_META,
     EPISODES_META,
+    cop_valid_flags,
     encode_marker_cloud,
     read_episode_log,
     write_biotip_meta,
 )
 from lerobot_dextac.features import (
+    COP_VALID_KEY,
     DEFAULT_IMAGE_HW,
     FINGERS,
     FPS,
@@ -123,7 +125,7 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
     at ``root`` is an error and stays untouched.
     """
     from lerobot.datasets import LeRobotDataset
-    from lerobot.utils.constants import ACTION, OBS_STR
+    from lerobot.utils.constants import ACTION, OBS_STATE, OBS_STR
     from lerobot.utils.feature_utils import build_dataset_frame
 
     from lerobot_dextac.datasets.card import write_card
@@ -170,6 +172,7 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
                          **build_dataset_frame(dataset.features, action, prefix=ACTION), "task": task}
                 for f in FINGERS:
                     frame[marker_cloud_key(f)], frame[marker_valid_key(f)] = encode_marker_cloud(clouds[f], refs[f])
+                frame[COP_VALID_KEY] = cop_valid_flags(frame[OBS_STATE])
                 dataset.add_frame(frame)
                 n += 1
             outcome = backend.sim.monitor.result().to_dict()

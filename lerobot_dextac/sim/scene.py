@@ -42,6 +42,13 @@ _STICTION = dict(solref_friction=[0.002, 1.0], solimp_friction=[0.999, 0.9999, 0
 _HARD_STOP = dict(solref_limit=[0.0042, 1.0], solimp_limit=[0.99, 0.9995, 0.0005, 0.5, 2.0])
 
 
+def thumb_rest_contact(friction: float = THUMB_REST_FRICTION) -> dict:
+    """Contact parameters of the thumb rest (``MjSpec`` geom keywords). Its priority is above the pad's, so
+    its friction, and MuJoCo's default softness, decide the thumb's contact (sim/contact_check.py measures
+    them with the scene's solver settings)."""
+    return dict(friction=[friction, 0.005, 0.0001], condim=4, priority=2)
+
+
 def _quat(rotation: np.ndarray) -> np.ndarray:
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(rotation, dtype=np.float64).reshape(9))
@@ -83,8 +90,7 @@ def build_model(spec: SyringeSpec, pose: SyringePose, scene_xml: Path | str = SC
         name="thumb_rest", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
         size=[spec.rest_radius_m, spec.rest_thickness_m / 2, 0],
         pos=[0, 0, -spec.rest_gap_m + spec.rest_thickness_m / 2],
-        mass=spec.plunger_mass_kg * 0.3, priority=2,
-        **{**common, "rgba": PLUNGER_RGBA, "friction": [thumb_rest_friction, 0.005, 0.0001]},
+        mass=spec.plunger_mass_kg * 0.3, **{**common, "rgba": PLUNGER_RGBA, **thumb_rest_contact(thumb_rest_friction)},
     )
     rod_len = spec.rest_gap_m + 0.01 - spec.rest_thickness_m  # from the disc's distal face
     plunger.add_geom(

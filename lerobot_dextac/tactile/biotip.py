@@ -26,6 +26,20 @@ PRESS_THRESHOLD_MM = 0.05
 # simulator by pressing a flat plate onto the pad at known forces (tests/tactile/test_gel_model.py
 # checks it); a real sensor has its own value in its calibration file.
 FORCE_GAIN_N_PER_MM = 0.0514
+# Contact gate. Eq. (4) with the press threshold alone moves the CoP onto a single marker that the
+# tracker's noise pushed past delta: a one-frame CoP spike of up to the dome's 9.8 mm radius at 0 N.
+# A fingertip is in contact only when at least MIN_CONTACT_MARKERS markers are pressed; otherwise
+# eqs. (3)-(4) read no contact (F = 0 N, no CoP). Estimate, from the simulated BioTip: at 0.01 mm of
+# noise per axis one frame in about 140 has one noise-pressed marker (two in the same frame: about one
+# in 40,000; three: about one in 10^8), while the lightest press the gel resolves (0.05 N on a flat plate)
+# already presses 5 markers. A real sensor with more tracker noise sets its own value (calibration file).
+MIN_CONTACT_MARKERS = 3
+# The CoP is valid only above this force: below it, the pressed markers' mean is dominated by which few
+# markers crossed delta. Estimate: 0.05 N on the simulated gel reads 0.015 N and its CoP is within 0.3 mm of
+# the press; one noise-pressed marker adds at most about 0.003 N (0.05 mm x the gain).
+COP_MIN_FORCE_N = 0.01
+# What an invalid CoP is stored as (sensor frame, mm): the dome apex, the rest CoP of eq. (4) over all markers.
+NO_CONTACT_COP_MM = (0.0, 0.0)
 
 
 def dome_markers(
@@ -53,9 +67,10 @@ class TactileReading:
 
     force_n: float  # compressive normal force, N (>= 0 when pressed)
     displacement_sum_mm: float  # eq. (3) as written: sum of dP_z over pressed markers (<= 0 when pressed)
-    cop_mm: np.ndarray  # (2,) eq. (4), xy of the centre of pressure, mm, sensor frame
-    n_pressed: int
+    cop_mm: np.ndarray  # (2,) eq. (4), xy of the centre of pressure, mm, sensor frame; NO_CONTACT_COP_MM if invalid
+    n_pressed: int  # markers counted by eqs. (3)-(4): 0 below the contact gate
     n_valid: int
+    cop_valid: bool  # the CoP means something (see cop_is_valid); False: cop_mm is NO_CONTACT_COP_MM
 
 
 def displacement(markers_mm: np.ndarray, reference_mm: np.ndarray) -> np.ndarray:
@@ -89,23 +104,39 @@ def center_of_pressure(markers_mm: np.ndarray, pressed: np.ndarray, valid: np.nd
     return (xy * weights[..., None]).sum(axis=-2) / total
 
 
+def cop_is_valid(force_n, min_force_n: float = COP_MIN_FORCE_N):
+    """Whether a reading's CoP means something: its force (after the contact gate, so 0 N without contact)
+    is at least ``min_force_n``. The one rule for the sensor, the datasets' validity flags, the policy's CoP
+    loss and eq. (10) of the controller. Works on arrays (NaN: not valid)."""
+    return np.nan_to_num(np.asarray(force_n, dtype=np.float64), nan=-np.inf) >= min_force_n
+
+
 def read_markers(
     markers_mm: np.ndarray,
     reference_mm: np.ndarray,
     threshold_mm: float = PRESS_THRESHOLD_MM,
     force_gain_n_per_mm: float = FORCE_GAIN_N_PER_MM,
+    min_contact_markers: int = MIN_CONTACT_MARKERS,
+    cop_min_force_n: float = COP_MIN_FORCE_N,
 ) -> TactileReading:
-    """Eqs. (1)-(4) for one sensor: marker cloud (415, 3) mm -> force (N) and CoP (mm)."""
+    """Eqs. (1)-(4) for one sensor behind the contact gate: marker cloud (415, 3) mm -> force (N) and CoP
+    (mm). Fewer than ``min_contact_markers`` pressed markers read as no contact (0 N); the CoP is
+    :data:`NO_CONTACT_COP_MM` unless the force reaches ``cop_min_force_n``."""
     markers_mm = np.asarray(markers_mm, dtype=np.float64)
     valid = np.isfinite(markers_mm).all(axis=-1)
     delta = displacement(markers_mm, reference_mm)
     pressed = pressed_mask(delta, threshold_mm) & valid
+    if pressed.sum() < min_contact_markers:
+        pressed = np.zeros_like(pressed)
     fz = float(displacement_sum(delta, pressed))
-    cop = center_of_pressure(markers_mm, pressed, valid)
+    force_n = -force_gain_n_per_mm * fz + 0.0  # + 0.0: no -0.0 without contact
+    cop_valid = bool(cop_is_valid(force_n, cop_min_force_n))
+    cop = center_of_pressure(markers_mm, pressed, valid) if cop_valid else np.array(NO_CONTACT_COP_MM, np.float64)
     return TactileReading(
-        force_n=-force_gain_n_per_mm * fz,
+        force_n=force_n,
         displacement_sum_mm=fz,
         cop_mm=cop,
         n_pressed=int(pressed.sum()),
         n_valid=int(valid.sum()),
+        cop_valid=cop_valid,
     )

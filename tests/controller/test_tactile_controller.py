@@ -20,6 +20,7 @@ from lerobot_dextac.controller.tactile_controller import (
     TactileControllerConfig,
 )
 from lerobot_dextac.features import FINGERS, N_JOINTS
+from lerobot_dextac.tactile.biotip import COP_MIN_FORCE_N
 
 
 @pytest.fixture(scope="module")
@@ -159,7 +160,7 @@ def test_cop_sign_brings_contact_to_c_d(kin):
     ctrl = make(kin, mode="force_cop", cop_gain=1.0, max_tangential_correction_m=1.0)
     c_d = np.array([[3.0, -2.0], [1.0, 2.0], [-2.0, 1.0]])
     c_t = np.zeros((3, 2))
-    out = ctrl.step(Q_GRASP, action(Q_GRASP, (0.0, 0.0, 0.0), c_d), np.full(3, 1.0), c_t)
+    out = ctrl.step(Q_GRASP, action(Q_GRASP, (1.0, 1.0, 1.0), c_d), np.full(3, 1.0), c_t)
     rot = kin.fk(Q_GRASP)[1]
     for i in range(3):
         contact = out.x_f[i] + rot[i][:, :2] @ (c_t[i] * 1e-3)
@@ -197,9 +198,20 @@ def test_clamps(kin):
     np.testing.assert_allclose(np.linalg.norm(out.x_f - out.x_p, axis=1), [0.004, 0.004, 0.002], atol=1e-12)
     # CoP: the tangential shift is capped.
     out = make(kin, mode="force_cop", cop_gain=1.0, max_tangential_correction_m=0.002).step(
-        Q_GRASP, action(Q_GRASP, (0.0, 0.0, 0.0), ((30, 40),) * 3), np.full(3, 1.0), np.zeros((3, 2))
+        Q_GRASP, action(Q_GRASP, (1.0, 1.0, 1.0), ((30, 40),) * 3), np.full(3, 1.0), np.zeros((3, 2))
     )
     np.testing.assert_allclose(np.linalg.norm(out.x_r - out.x_f, axis=1), 0.002, atol=1e-12)
+
+
+def test_cop_term_skips_a_c_d_taught_without_contact(kin):
+    """A C_d whose F_d is below the CoP floor (tactile.biotip.cop_is_valid) is the defined no-contact CoP, not a
+    place to move the contact to: eq. 10 leaves the fingertip where eq. 9 put it."""
+    ctrl = make(kin, mode="force_cop", cop_gain=1.0)
+    f_d = (0.0, COP_MIN_FORCE_N * 0.5, COP_MIN_FORCE_N)
+    out = ctrl.step(Q_GRASP, action(Q_GRASP, f_d, ((3, -2),) * 3), np.full(3, 1.0), np.zeros((3, 2)))
+    assert out.in_contact.all()
+    np.testing.assert_array_equal(out.x_r[:2], out.x_f[:2])
+    assert np.linalg.norm(out.x_r[2] - out.x_f[2]) > 1e-3  # at the floor the CoP counts
 
 
 def test_unknown_mode_names_value_and_allowed():

@@ -12,7 +12,8 @@ import pytest
 
 import lerobot_dextac  # noqa: F401
 from lerobot_dextac.datasets import integrity, sample_filter, schema
-from lerobot_dextac.features import ACTION_KEYS, CAMERAS, FINGERS, STATE_KEYS, marker_cloud_key, marker_valid_key
+from lerobot_dextac.features import (ACTION_KEYS, CAMERAS, COP_VALID_KEY, FINGERS, STATE_KEYS, marker_cloud_key,
+                                     marker_valid_key)
 from lerobot_dextac.robots.gex_dextac import sim_backend
 
 HW = (48, 64)  # tactile dots are sub-pixel below about 40x50: contact would not show
@@ -49,7 +50,8 @@ def test_schema_matches_what_lerobot_record_builds():
     ours = schema.dataset_features(HW, HW, use_videos=True, markers=False)
     assert schema.schema_differences(recorded, ours) == []
     with_markers = schema.dataset_features(HW, HW, use_videos=True, markers=True)
-    assert set(with_markers) - set(ours) == {k for f in FINGERS for k in (marker_cloud_key(f), marker_valid_key(f))}
+    assert set(with_markers) - set(ours) == {k for f in FINGERS for k in (marker_cloud_key(f), marker_valid_key(f))} | {
+        COP_VALID_KEY}
     assert with_markers[marker_cloud_key("thumb")]["shape"] == (415, 3)
     assert ours["observation.state"]["names"] == list(STATE_KEYS) and ours["action"]["names"] == list(ACTION_KEYS)
     assert {f"observation.images.{c}" for c in CAMERAS} <= set(ours)
@@ -101,6 +103,57 @@ def test_integrity_detects_bad_data(demo_root):
     assert errs["force_n"][5, 0] > 0.15 and errs["cop_mm"][7, 2] > 0.5
     rep = integrity.check_dataset(demo_root, "local/dextac_30ml", expected_frames={0: FRAMES + 1, 1: FRAMES})
     assert any("recording log says" in f for f in rep.failures)
+
+
+def test_cop_labels_are_gated_and_flagged(demo_root):
+    """Every stored CoP with no contact (F below the CoP floor) is the defined value, in the state and in the
+    action, and the flags say which frames hold a contact location."""
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_dextac.tactile.biotip import NO_CONTACT_COP_MM, cop_is_valid
+
+    ds = LeRobotDataset("local/dextac_30ml", root=demo_root)
+    tab = ds.hf_dataset.select_columns(["observation.state", "action", COP_VALID_KEY]).with_format("numpy")
+    flags = np.asarray(tab[COP_VALID_KEY])
+    for column in ("observation.state", "action"):
+        v = np.asarray(tab[column], np.float64)
+        for j, f in enumerate(FINGERS):
+            force = v[:, STATE_KEYS.index(f"{f}.force_n")]
+            cop = v[:, [STATE_KEYS.index(f"{f}.cop_x_mm"), STATE_KEYS.index(f"{f}.cop_y_mm")]]
+            off = ~cop_is_valid(force)
+            assert (cop[off] == np.asarray(NO_CONTACT_COP_MM)).all(), (column, f)
+            if column == "observation.state":
+                assert flags[:, j].tolist() == (~off).astype(np.uint8).tolist()
+    assert 0 < flags.sum() < flags.size  # contact and no contact both recorded
+
+
+def test_integrity_fails_a_cop_without_contact_or_off_the_gel():
+    from lerobot_dextac.tactile.biotip import COP_MIN_FORCE_N
+
+    names = list(STATE_KEYS)
+    rows = np.zeros((4, 20))
+    rows[:, names.index("index.force_n")] = [0.0, 1.0, 1.0, COP_MIN_FORCE_N / 2]
+    rows[1, names.index("index.cop_x_mm")] = 4.0  # in contact: fine
+    assert integrity.cop_label_problem(rows, names) is None
+    spike = rows.copy()
+    spike[3, names.index("index.cop_x_mm")] = 5.24  # the doctor's spike: a CoP at (almost) no force
+    problem = integrity.cop_label_problem(spike, names)
+    assert "without contact" in problem and "frame 3" in problem
+    off = rows.copy()
+    off[2, names.index("index.cop_y_mm")] = 12.0
+    assert "off the gel" in integrity.cop_label_problem(off, names)
+
+
+def test_integrity_refuses_a_dataset_recorded_before_the_gate(demo_root, tmp_path):
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(demo_root, old)
+    meta = json.loads((old / schema.BIOTIP_META).read_text())
+    del meta["min_contact_markers"], meta["cop_min_force_n"]
+    (old / schema.BIOTIP_META).write_text(json.dumps(meta))
+    rep = integrity.check_dataset(old, "local/dextac_30ml", image_frames_per_episode=0)
+    assert any("no contact gate" in f for f in rep.failures), rep.failures
 
 
 def test_card_lists_features_with_units(demo_root):

@@ -11,6 +11,7 @@ from lerobot.processor.converters import create_transition
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_dextac.features import COP_SLICE, FORCE_SLICE, JOINT_SLICE
+from lerobot_dextac.tactile.biotip import COP_MIN_FORCE_N
 from lerobot_dextac.policies.dextac_act.processor_dextac_act import (
     DEXTAC_ACTION_STATS_MARKER,
     compute_chunk_action_stats,
@@ -56,10 +57,17 @@ def test_action_stats_are_delta_q_stats(dextac_dataset):
     mask = np.zeros(20)
     mask[JOINT_SLICE] = 1
     expected = _brute_force_chunk_targets(state, action, episodes, policy.config.chunk_size, mask)
-    np.testing.assert_allclose(action_stats["mean"], expected.mean(0), rtol=1e-4, atol=1e-6)
-    np.testing.assert_allclose(action_stats["std"], expected.std(0), rtol=1e-4, atol=1e-6)
-    np.testing.assert_allclose(action_stats["min"], expected.min(0), rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(action_stats["max"], expected.max(0), rtol=1e-5, atol=1e-6)
+    # A CoP dim counts only targets whose finger touches (F >= the CoP floor), as the loss does.
+    for d in range(20):
+        rows = expected[:, d]
+        if COP_SLICE.start <= d:
+            finger = (d - COP_SLICE.start) // 2
+            rows = rows[expected[:, FORCE_SLICE.start + finger] >= COP_MIN_FORCE_N]
+            assert 0 < len(rows) < len(expected)  # the demos have frames with and without contact
+        np.testing.assert_allclose(action_stats["mean"][d], rows.mean(), rtol=1e-4, atol=1e-6)
+        np.testing.assert_allclose(action_stats["std"][d], rows.std(), rtol=1e-4, atol=1e-6)
+        np.testing.assert_allclose(action_stats["min"][d], rows.min(), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(action_stats["max"][d], rows.max(), rtol=1e-5, atol=1e-6)
     # Δq is small next to the absolute joint positions of the dataset's own stats.
     absolute_mean = action[:, JOINT_SLICE].mean(0)
     # lerobot-train passes dataset.meta.stats to the processors (also when fine-tuning from
@@ -186,3 +194,31 @@ def test_temporal_ensembling_of_relative_chunks_is_explicit(dextac_dataset):
     scheduler.reset()
     chunk = scheduler.predict_chunk(obs)
     torch.testing.assert_close(first, chunk[:, 0], atol=1e-5, rtol=1e-5)
+
+
+def test_cop_loss_skips_frames_without_contact(dextac_dataset):
+    """The preprocessor marks the CoP targets of frames whose taught force is below the CoP floor; the L1 of
+    eq. 5 ignores them: changing such a target leaves the loss as it was, changing a counted one does not."""
+    from lerobot_dextac.policies.dextac_act.processor_dextac_act import TARGET_MASK_KEY
+
+    policy, pre, _ = build(dextac_dataset)
+    batch = first_batch(dextac_dataset, policy.config, batch_size=8, shuffle=True, seed=1)
+    processed = pre(dict(batch))
+    mask = processed[TARGET_MASK_KEY]
+    force = batch[ACTION][..., FORCE_SLICE]
+    torch.testing.assert_close(mask[..., COP_SLICE][..., ::2], force >= COP_MIN_FORCE_N)
+    assert mask[..., :COP_SLICE.start].all()
+    off, on = ~mask[..., COP_SLICE], mask[..., COP_SLICE]
+    assert off.any() and on.any(), "the batch should hold frames with and without contact"
+    policy.eval()  # no dropout: the same weights give the same loss
+
+    def loss_with(cop_change):
+        b = dict(processed)
+        b[ACTION] = processed[ACTION].clone()
+        b[ACTION][..., COP_SLICE] += cop_change
+        torch.manual_seed(0)  # the VAE's sample
+        return policy.forward(b)[1]["l1_cop"]
+
+    base = loss_with(0.0)
+    assert loss_with(100.0 * off) == pytest.approx(base, rel=1e-6)
+    assert loss_with(100.0 * on) > base + 1.0

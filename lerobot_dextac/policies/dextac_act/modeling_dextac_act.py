@@ -279,13 +279,19 @@ class DextacActPolicy(ACTPolicy):
 
     # ---- training ----------------------------------------------------------------------------
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
-        """Eq. 5: masked L1 over the chunk (per-group weighted) + kl_weight * KL."""
+        """Eq. 5: masked L1 over the chunk (per-group weighted) + kl_weight * KL. Padded frames do not count,
+        nor the CoP of a frame without contact (the preprocessor's mask, ``TARGET_MASK_KEY``): its CoP is
+        the defined no-contact value, not a location to learn."""
+        from .processor_dextac_act import TARGET_MASK_KEY
+
         batch = self._model_batch(batch)
         actions_hat, (mu, log_sigma_x2) = self.model(batch)
         abs_err = (actions_hat - batch[ACTION]).abs()  # (B, chunk, 20), normalized units
-        valid = (~batch["action_is_pad"]).unsqueeze(-1).to(abs_err.dtype)
-        n_valid = valid.sum().clamp_min(1)
-        per_dim = (abs_err * valid).sum(dim=(0, 1)) / n_valid  # (20,)
+        counted = (~batch["action_is_pad"]).unsqueeze(-1).expand_as(abs_err)
+        if TARGET_MASK_KEY in batch:  # absent only with processors saved before the mask existed
+            counted = counted & batch[TARGET_MASK_KEY].to(counted.device)
+        counted = counted.to(abs_err.dtype)
+        per_dim = (abs_err * counted).sum(dim=(0, 1)) / counted.sum(dim=(0, 1)).clamp_min(1)  # (20,)
         l1_loss = (per_dim * self.loss_weights).sum() / self.loss_weights.sum()
         loss_dict = {"l1_loss": l1_loss.item()}
         for group in ACTION_GROUPS:

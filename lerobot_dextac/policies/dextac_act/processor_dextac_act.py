@@ -1,8 +1,8 @@
 """Processors of ``dextac_act``: the dataset keeps absolute taught joint positions; the policy
 trains on Δq = q_action - q_t (q_t: joint angles of the observation the chunk is predicted from).
 
-Pre:  rename -> batch -> Δq (LeRobot's RelativeActionsProcessorStep, joints only) -> device ->
-      normalize (action stats are Δq/F/CoP stats computed here from the dataset, group-pooled).
+Pre:  rename -> batch -> Δq (LeRobot's RelativeActionsProcessorStep, joints only) -> CoP target mask
+      (training only) -> device -> normalize (action stats are Δq/F/CoP stats computed here from the dataset, group-pooled).
 Post: chunk id -> unnormalize -> absolute joint positions (anchored at the chunk's observation, see
       chunk_tag) -> cpu.
 """
@@ -28,7 +28,8 @@ from lerobot.processor.factory import make_default_policy_processor_steps, make_
 from lerobot.processor.relative_action_processor import to_absolute_actions
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from lerobot_dextac.features import ACTION_KEYS, JOINT_SLICE
+from lerobot_dextac.features import ACTION_KEYS, COP_SLICE, FORCE_SLICE, JOINT_SLICE
+from lerobot_dextac.tactile.biotip import COP_MIN_FORCE_N, cop_is_valid
 
 from .chunk_tag import chunk_id_of
 from .configuration_dextac_act import DextacActConfig, DextacFeatureError
@@ -40,6 +41,8 @@ logger = logging.getLogger(__name__)
 DEXTAC_ACTION_STATS_MARKER = "dextac_relative_chunk"
 # Complementary-data key of a per-tick action's chunk id inside the postprocessor.
 CHUNK_ID_KEY = "dextac_chunk_id"
+# Batch key of the training targets' mask (B, chunk, 20), bool: False on the CoP dims of frames without contact.
+TARGET_MASK_KEY = "dextac_target_mask"
 
 
 def load_state_action_episodes(dataset_root: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -59,6 +62,18 @@ def load_state_action_episodes(dataset_root: str | Path) -> tuple[np.ndarray, np
     return state, action, episodes
 
 
+def cop_target_mask(action: np.ndarray | torch.Tensor):
+    """(..., 20) bool: True where a target dim counts, i.e. everywhere but the CoP dims of a finger whose
+    target force says no contact (its CoP is the defined NO_CONTACT_COP_MM, not a location:
+    tactile.biotip.cop_is_valid). Works on numpy arrays and tensors of [q|Δq, F, CoP] rows."""
+    if isinstance(action, torch.Tensor):
+        force = torch.nan_to_num(action[..., FORCE_SLICE].float(), nan=-float("inf"))
+        cop_ok = (force >= COP_MIN_FORCE_N).repeat_interleave(2, dim=-1)
+        return torch.cat([torch.ones_like(action[..., : COP_SLICE.start], dtype=torch.bool), cop_ok], dim=-1)
+    cop_ok = np.repeat(cop_is_valid(action[..., FORCE_SLICE]), 2, axis=-1)
+    return np.concatenate([np.ones(action.shape[:-1] + (COP_SLICE.start,), bool), cop_ok], axis=-1)
+
+
 def compute_chunk_action_stats(
     state: np.ndarray,
     action: np.ndarray,
@@ -67,11 +82,14 @@ def compute_chunk_action_stats(
     relative_mask: np.ndarray,
 ) -> dict[str, np.ndarray]:
     """Mean/std/min/max of the training targets a_{t+k} - mask * s_t over every frame t and chunk
-    offset k < chunk_size that stays inside t's episode (short episodes included)."""
+    offset k < chunk_size that stays inside t's episode (short episodes included); a CoP dim only over
+    the targets whose CoP is valid (:func:`cop_target_mask`), as the loss counts them."""
     n, dim = action.shape
     offset = state[:, :dim] * relative_mask[None, :]
+    counts = cop_target_mask(action) if dim == len(ACTION_KEYS) else np.ones_like(action, dtype=bool)
     total = np.zeros(dim)
     total_sq = np.zeros(dim)
+    n_dim = np.zeros(dim)
     lo = np.full(dim, np.inf)
     hi = np.full(dim, -np.inf)
     count = 0
@@ -80,15 +98,20 @@ def compute_chunk_action_stats(
         if not same_episode.any():
             continue
         target = (action[k:] - offset[: n - k])[same_episode]
-        total += target.sum(0)
-        total_sq += (target**2).sum(0)
-        lo = np.minimum(lo, target.min(0))
-        hi = np.maximum(hi, target.max(0))
+        w = counts[k:][same_episode]
+        total += np.where(w, target, 0.0).sum(0)
+        total_sq += np.where(w, target**2, 0.0).sum(0)
+        n_dim += w.sum(0)
+        lo = np.minimum(lo, np.where(w, target, np.inf).min(0))
+        hi = np.maximum(hi, np.where(w, target, -np.inf).max(0))
         count += len(target)
     if count == 0:
         raise DextacFeatureError("dataset has no frames: cannot compute action statistics")
-    mean = total / count
-    std = np.sqrt(np.maximum(total_sq / count - mean**2, 0.0))
+    # A CoP dim with no valid frame (a finger that never touched): mean 0, std 0 (pooled with its group).
+    none = n_dim == 0
+    mean = np.where(none, 0.0, total / np.maximum(n_dim, 1))
+    std = np.sqrt(np.maximum(np.where(none, 0.0, total_sq / np.maximum(n_dim, 1) - mean**2), 0.0))
+    lo, hi = np.where(none, 0.0, lo), np.where(none, 0.0, hi)
     return {"mean": mean, "std": std, "min": lo, "max": hi, "count": np.array([count])}
 
 
@@ -149,6 +172,28 @@ def dextac_action_stats(
         float(target["std"][config.action_group_slices["cop"]].mean()),
     )
     return stats
+
+
+@ProcessorStepRegistry.register("dextac_cop_target_mask")
+@dataclass
+class DextacCopTargetMaskStep(ProcessorStep):
+    """Training: marks which target dims count (:func:`cop_target_mask`) while the action still holds the
+    taught forces in newtons, before normalizing. The mask travels in the complementary data to the batch
+    (``TARGET_MASK_KEY``), where the policy's L1 skips the CoP of frames without contact. Without an action
+    (inference) it does nothing."""
+
+    def __call__(self, transition: EnvTransition) -> EnvTransition:
+        action = transition.get(TransitionKey.ACTION)
+        if not isinstance(action, torch.Tensor) or action.shape[-1] != len(ACTION_KEYS):
+            return transition
+        new_transition = transition.copy()
+        comp = dict(new_transition.get(TransitionKey.COMPLEMENTARY_DATA) or {})
+        comp[TARGET_MASK_KEY] = cop_target_mask(action)
+        new_transition[TransitionKey.COMPLEMENTARY_DATA] = comp
+        return new_transition
+
+    def transform_features(self, features):
+        return features
 
 
 @ProcessorStepRegistry.register("dextac_chunk_id")
@@ -250,6 +295,7 @@ def make_dextac_act_pre_post_processors(
     )
     absolute = DextacAbsoluteJointActionsStep(enabled=config.delta_q_actions, relative_step=relative)
     return make_policy_processor_pipelines(
-        input_steps=[steps.rename_observations, steps.add_batch_dim, relative, steps.to_device, steps.normalize],
+        input_steps=[steps.rename_observations, steps.add_batch_dim, relative, DextacCopTargetMaskStep(),
+                     steps.to_device, steps.normalize],
         output_steps=[DextacChunkIdStep(), steps.unnormalize, absolute, steps.to_cpu],
     )

@@ -23,6 +23,13 @@ class FingertipFrame:
     images: dict[str, np.ndarray] = field(default_factory=dict)  # {"left": HxWx3, "right": HxWx3} uint8
     healthy: bool = True  # False when most markers are lost or the cameras stopped delivering
 
+    @property
+    def cop_valid(self) -> bool:
+        """Whether ``cop_mm`` is a measured contact location (tactile.biotip.cop_is_valid on the force)."""
+        from lerobot_dextac.tactile.biotip import cop_is_valid
+
+        return bool(cop_is_valid(self.force_n))
+
 
 @dataclass
 class HandState:

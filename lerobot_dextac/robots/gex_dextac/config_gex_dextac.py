@@ -45,14 +45,14 @@ class GexDextacConfig(RobotConfig):
     # Robot and gex_kinesthetic teleoperator with the same world_id share one simulated world / one
     # hardware handle (LeRobot builds them separately).
     world_id: str = DEFAULT_WORLD_ID
-    fps: int = FPS
+    fps: int = FPS  # frames per second of recording and control; fixed at 30 Hz (the sim's control step)
 
     # ---- simulated hand (backend == "sim")
     syringe_ml: int = 30  # 20, 30, 50 or 60
     # Seed of the first episode; the k-th taught demonstration on this world uses seed + k.
     seed: int = 0
     start: str = "open"  # "open" (Experiment A) or "grasped" (Experiment B)
-    fixed_camera_hw: tuple[int, int] = DEFAULT_IMAGE_HW
+    fixed_camera_hw: tuple[int, int] = DEFAULT_IMAGE_HW  # (height, width) of the fixed RGB camera; paper: 480x640
     tactile_hw: tuple[int, int] = DEFAULT_IMAGE_HW  # each of the six tactile images
 
     # ---- safety limits, applied by send_action in both modes (and to the recorded action)

@@ -482,7 +482,8 @@ class RealHandBackend:
                                  for f, tip in self.fingertips.items() if tip.tracker.reference_mm is not None},
                 "force_gain_n_per_mm": (gains if len(set(gains.values())) > 1 else
                                         next(iter(gains.values()), biotip.FORCE_GAIN_N_PER_MM)),
-                "press_threshold_mm": float(thr.pop()) if thr else biotip.PRESS_THRESHOLD_MM}
+                "press_threshold_mm": float(thr.pop()) if thr else biotip.PRESS_THRESHOLD_MM,
+                "min_contact_markers": biotip.MIN_CONTACT_MARKERS, "cop_min_force_n": biotip.COP_MIN_FORCE_N}
 
     def retare(self) -> None:
         """Capture new reference clouds P_i(0) (gel untouched)."""

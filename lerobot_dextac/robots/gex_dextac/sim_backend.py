@@ -217,7 +217,8 @@ class SimHandBackend:
 
         self._require()
         return {"reference_mm": {f: self.sim.gels[f].reference_mm.copy() for f in FINGERS},
-                "force_gain_n_per_mm": biotip.FORCE_GAIN_N_PER_MM, "press_threshold_mm": biotip.PRESS_THRESHOLD_MM}
+                "force_gain_n_per_mm": biotip.FORCE_GAIN_N_PER_MM, "press_threshold_mm": biotip.PRESS_THRESHOLD_MM,
+                "min_contact_markers": biotip.MIN_CONTACT_MARKERS, "cop_min_force_n": biotip.COP_MIN_FORCE_N}
 
     # ------------------------------------------------------------------ teaching (the scripted person)
     def demo_finished(self) -> bool:

@@ -276,6 +276,7 @@ class DextacSyringeEnv(gym.Env):
             "cop_force_direction": self.cop_force_direction,
             "start": self.start,
             "seed": int(self.seed_used),
+            "physics_version": outcome.physics_version,
             "outcome": outcome.outcome,
             "success": outcome.outcome == "success",
             "reason": outcome.reason,

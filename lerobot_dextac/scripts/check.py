@@ -200,10 +200,12 @@ def main(argv: list[str] | None = None) -> int:
     report = []
     for value, sim_o, ctrl_o, offset in settings:
         results = run_check(args.sizes, seeds, {**base_sim, **sim_o}, {**base_ctrl, **ctrl_o}, offset, args.workers)
+        versions = sorted({r[k]["physics_version"] for r in results for k in MODES})
+        physics = f"physics {', '.join(versions)}"  # a sweep point's physics is its own
         if sweep is not None:
-            print(f"\n== {sweep[0]} = {value:g} {SWEEPS[sweep[0]].unit} (seeds {seeds[0]}-{seeds[-1]}) ==")
+            print(f"\n== {sweep[0]} = {value:g} {SWEEPS[sweep[0]].unit} (seeds {seeds[0]}-{seeds[-1]}, {physics}) ==")
         else:
-            print(f"seeds {seeds[0]}-{seeds[-1]}")
+            print(f"seeds {seeds[0]}-{seeds[-1]}, {physics}")
         print(_table(results, args.sizes))
         report.append({"sweep": None if sweep is None else sweep[0], "value": value, "ideal_sensing": args.ideal_sensing,
                        "exact_stiffness": args.exact_stiffness, "episodes": results})

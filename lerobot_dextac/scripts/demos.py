@@ -185,7 +185,7 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
                                                 **writer)
                 frames_total += n
                 entry = {"episode_index": first + k, "syringe_ml": size_ml, "seed": backend.seed, "start": start,
-                         "frames": n, **{key: outcome[key] for key in ("outcome", "reason", "plunger_fraction",
+                         "frames": n, **{key: outcome[key] for key in ("outcome", "reason", "plunger_fraction", "physics_version",
                                                                        "barrel_slip_mm")}}
                 log.append(entry)
                 with open(root / EPISODES_META, "a") as fh:

@@ -18,8 +18,10 @@ the pad sticks while tan(tilt) < mu and slides above. Two measurements per setti
 - **creep**: held at the tilt where the tangential load is 80 % of the friction limit, the pad must move
   less than 0.1 mm in 10 s (after 1 s to settle).
 
-``lerobot-dextac-bench --contact`` prints the table over the candidate settings; the test of this module
-checks that the scene's own settings pass and that MuJoCo's defaults do not.
+``python -m lerobot_dextac.sim.contact_check`` prints the table over the candidate settings (docs/physics.md
+holds it); tests/sim/test_contact_check.py checks that the scene's own settings pass and MuJoCo's defaults do
+not. Measured with MuJoCo 4.2.0: the creep under a steady load scales with 1/impratio, and the noslip pass
+removes it only for condim-3 contacts; with the pad's condim 4 (torsional friction) it changes nothing.
 """
 
 from __future__ import annotations
@@ -47,9 +49,11 @@ class ContactSettings:
     cone: str = "elliptic"  # "elliptic" or "pyramidal" (MuJoCo's default)
     impratio: float = 10.0  # friction-to-normal impedance ratio (MuJoCo's default 1)
     noslip_iterations: int = 0  # post-solver noslip passes (MuJoCo's default 0)
+    condim: int | None = None  # contact dimension of pad and disc; None: the models' own (4: with torsion)
 
     def label(self) -> str:
-        return f"{self.cone}, impratio {self.impratio:g}, noslip {self.noslip_iterations}"
+        dims = "" if self.condim is None else f", condim {self.condim}"
+        return f"{self.cone}, impratio {self.impratio:g}, noslip {self.noslip_iterations}{dims}"
 
 
 MUJOCO_DEFAULTS = ContactSettings(cone="pyramidal", impratio=1.0, noslip_iterations=0)
@@ -60,6 +64,8 @@ CANDIDATES: tuple[ContactSettings, ...] = (
     ContactSettings("elliptic", 10.0, 0),
     ContactSettings("elliptic", 100.0, 0),
     ContactSettings("elliptic", 10.0, 3),
+    ContactSettings("elliptic", 10.0, 3, condim=3),
+    ContactSettings("elliptic", 1000.0, 0),
 )
 
 
@@ -119,13 +125,14 @@ def _rig(settings: ContactSettings, friction: float, load_n: float) -> tuple[muj
     spec.option.noslip_iterations = settings.noslip_iterations
     spec.option.gravity = [0.0, 0.0, 0.0]  # the load is an applied force (below)
     disc_half_thickness = 0.0015
-    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, disc_half_thickness, 0],
-                            **thumb_rest_contact(friction))
+    disc = {**thumb_rest_contact(friction), **({} if settings.condim is None else {"condim": settings.condim})}
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, disc_half_thickness, 0], **disc)
     radius = float(pad.size[0])
     body = spec.worldbody.add_body(name="pad", pos=[0, 0, disc_half_thickness + radius])
     for name, axis in (("x", [1, 0, 0]), ("y", [0, 1, 0]), ("z", [0, 0, 1])):
         body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
-    body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0], mass=load_n / 9.81, condim=pad.condim,
+    condim = pad.condim if settings.condim is None else settings.condim
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0], mass=load_n / 9.81, condim=condim,
                   friction=pad.friction, priority=pad.priority, solref=pad.solref, solimp=pad.solimp)
     model = spec.compile()
     return model, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "x")
@@ -199,9 +206,32 @@ def markdown_table(checks: list[ContactCheck]) -> str:
     for c in checks:
         name = c.settings.label() + (" (the scene)" if c.settings == scene else "")
         onset = f"{c.onset_deg:.2f} deg" if np.isfinite(c.onset_deg) else "none"
-        rows.append(f"| {name} | {c.limit_deg:.2f} deg | {onset} | {c.slid_before_limit_mm:.3f} mm | "
+        before = f"{c.slid_before_limit_mm:.3f} mm" if np.isfinite(c.slid_before_limit_mm) else "slid earlier"
+        rows.append(f"| {name} | {c.limit_deg:.2f} deg | {onset} | {before} | "
                     f"{c.creep_mm:.3f} mm | {'yes' if c.passes else 'no'} |")
     return "\n".join(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import json
+
+    p = argparse.ArgumentParser(description="Stick, slip and creep of the pad on the thumb rest per MuJoCo setting")
+    p.add_argument("--friction", type=float, default=None, help="pad-on-rest friction (default: the scene's)")
+    p.add_argument("--json", default=None, help="also write the rows to this file")
+    args = p.parse_args(argv)
+    checks = check_candidates(args.friction)
+    print(markdown_table(checks))
+    print(f"mujoco {mujoco.__version__}; load {PAD_LOAD_N} N, tilt {TILT_RATE_DEG_S} deg/s, slip onset at "
+          f"{SLIP_ONSET_MM} mm, creep over {CREEP_TIME_S:g} s at {CREEP_LOAD_FRACTION:.0%} of the limit")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump([c.to_dict() for c in checks], fh, indent=1)
+    return 0 if next(c for c in checks if c.settings == scene_contact_settings()).passes else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
 
 
 __all__ = ["CANDIDATES", "MUJOCO_DEFAULTS", "ContactCheck", "ContactSettings", "check_candidates", "check_contact",

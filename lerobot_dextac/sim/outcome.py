@@ -48,6 +48,7 @@ class Outcome:
     # The thumb's contact point on the rest, distance from the plunger axis (mm) per control step; None
     # where the pad did not touch the rest.
     thumb_contact_offset_mm: list[float | None] = field(default_factory=list)
+    physics_version: str = ""  # sim.physics_version of the episode's physics: results of two never share a table
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -120,7 +121,10 @@ class OutcomeMonitor:
         sim = self.sim
         frac = self.max_plunger_m / sim.spec.stroke_m
         slip_mm = self.max_slip_m * 1000.0
-        common = dict(plunger_fraction=round(frac, 4), barrel_slip_mm=round(slip_mm, 2), t_s=round(sim.t_s, 3),
+        from lerobot_dextac.sim.physics_version import physics_version
+
+        config = getattr(sim, "config", None)  # a stand-in world without one: no version
+        common = dict(physics_version=physics_version(config) if config is not None else "", plunger_fraction=round(frac, 4), barrel_slip_mm=round(slip_mm, 2), t_s=round(sim.t_s, 3),
                       thumb_max_offset_mm=round(self.thumb_max_offset_m * 1000.0, 2), lost_contact=dict(self.lost),
                       thumb_contact_offset_mm=list(self.thumb_path_mm))
         if self.unstable:

@@ -1,15 +1,17 @@
 <!--
   DexTac syringe-injection scene: the GX11 hand palm-up on a stand, a fixed RGB camera beside it.
   The syringe (size-dependent) is added by lerobot_dextac/sim/scene.py through mujoco.MjSpec.
-  Timestep 1/480 s = 16 physics substeps per 30 Hz control step. No noslip pass: the syringe's joints
-  carry hard stiction (scene.py) and the fingertips press, so the creep noslip removes does not decide
-  outcomes here; dropping it cut the step from 1.76 to 1.33 ms with the same check table shape.
+  Timestep 1/480 s = 16 physics substeps per 30 Hz control step. Friction: elliptic cone, impratio 1000,
+  no noslip pass, chosen by sim/contact_check.py (docs/physics.md, "Contact settings"): the pad on the
+  thumb rest sticks below atan(mu), slides within 0.2 degrees above it and creeps 0.04 mm in 10 s at 80 %
+  of the friction limit. At impratio 10 it crept 4.4 mm and slid 4.5 degrees early; the noslip pass does
+  nothing for the pad's condim-4 contacts (MuJoCo 4.2); impratio costs no step time.
   Coarse sphere/capsule tessellation halves the software-GL render at 96x128.
 -->
 <mujoco model="dextac_syringe_scene">
   <include file="gx11_hand.xml"/>
 
-  <option timestep="0.0020833333" integrator="implicitfast" cone="elliptic" impratio="10"
+  <option timestep="0.0020833333" integrator="implicitfast" cone="elliptic" impratio="1000"
           gravity="0 0 -9.81"/>
 
   <visual>

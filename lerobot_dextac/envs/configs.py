@@ -31,7 +31,7 @@ from lerobot_dextac.controller.config_tactile_controller import CONTROLLER_MODES
 from lerobot_dextac.features import ACTION_KEYS, CAMERAS, DEFAULT_IMAGE_HW, FIXED_CAMERA, FPS, STATE_KEYS
 from lerobot_dextac.servo import ServoSettings  # stdlib only
 from lerobot_dextac.sim.marker_tracking import MarkerTrackingSettings  # light: numpy only
-from lerobot_dextac.sim.syringe import SIZES_ML  # light: numpy only
+from lerobot_dextac.sim.syringe import SIZES_ML, SyringePoseRange  # light: numpy only
 
 logger = logging.getLogger(__name__)
 
@@ -98,6 +98,10 @@ class DextacSyringeEnvConfig(EnvConfig):
     servo: ServoSettings = field(default_factory=ServoSettings)
     # BioTip readout: marker noise, lost markers, latency (--env.tracking.enabled=false: ideal sensing).
     tracking: MarkerTrackingSettings = field(default_factory=MarkerTrackingSettings)
+    # Where each seed's syringe sits: half-widths of the uniform pose randomization (lateral_mm 4, normal_mm 3,
+    # axial_mm 3, roll_deg 8; the paper gives no range, see sim.syringe.SyringePoseRange), e.g.
+    # --env.pose_range.lateral_mm=8. Part of the physics version.
+    pose_range: SyringePoseRange = field(default_factory=SyringePoseRange)
     # "open": open hand, syringe free in its holder (Experiment A); "grasped": start holding it (Experiment B).
     start: str = "open"
     # Image sizes, pixels: the fixed camera and each of the six tactile images.
@@ -135,6 +139,7 @@ class DextacSyringeEnvConfig(EnvConfig):
             raise ValueError(f"unknown cop_force_direction {self.cop_force_direction!r}; allowed: {list(FORCE_DIRECTIONS)}")
         self.servo.validate()
         self.tracking.validate()
+        self.pose_range.validate()
         _check_hw("observation_height/width", self.observation_height, self.observation_width)
         _check_hw("tactile_height/width", self.tactile_height, self.tactile_width)
         check_render_hw(self.render_height, self.render_width)
@@ -184,6 +189,7 @@ class DextacSyringeEnvConfig(EnvConfig):
             "estimated_stiffness": self.estimated_stiffness,
             "servo": self.servo,
             "tracking": self.tracking,
+            "pose_range": self.pose_range,
             "start": self.start,
             "fixed_camera_hw": (self.observation_height, self.observation_width),
             "tactile_hw": (self.tactile_height, self.tactile_width),

@@ -58,6 +58,7 @@ class DextacSyringeEnv(gym.Env):
         estimated_stiffness: bool = True,
         servo=None,
         tracking=None,
+        pose_range=None,
         start: str = "open",
         fixed_camera_hw: tuple[int, int] = (96, 128),
         tactile_hw: tuple[int, int] = (96, 128),
@@ -88,6 +89,7 @@ class DextacSyringeEnv(gym.Env):
         self.estimated_stiffness = bool(estimated_stiffness)
         self.servo = servo  # ServoSettings, None = the defaults
         self.tracking = tracking  # MarkerTrackingSettings, None = the defaults
+        self.pose_range = pose_range  # SyringePoseRange, None = the defaults
         self.start = start
         self.fixed_camera_hw = (int(fixed_camera_hw[0]), int(fixed_camera_hw[1]))
         self.tactile_hw = (int(tactile_hw[0]), int(tactile_hw[1]))
@@ -215,6 +217,8 @@ class DextacSyringeEnv(gym.Env):
             cfg.servo = self.servo
         if self.tracking is not None:
             cfg.tracking = self.tracking
+        if self.pose_range is not None:
+            cfg.pose_range = self.pose_range
         self.sim = DextacSim(cfg)
         ctrl = TactileControllerConfig(mode=self.controller_mode, cop_force_direction=self.cop_force_direction)
         if not self.estimated_stiffness:

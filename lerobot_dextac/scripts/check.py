@@ -109,7 +109,8 @@ def replay_config(size_ml: int, seed: int, sim_overrides: dict, offset: tuple[st
     cfg = SimConfig(syringe_ml=size_ml, seed=seed, render_images=False, **sim_overrides)
     if offset is not None and offset[1] != 0.0:
         column = {"lateral": 0, "normal": 1}[offset[0]]
-        rotation = sample_pose(syringe_spec(size_ml), seed, axis_tilt_rad=np.radians(cfg.axis_tilt_deg)).rotation
+        rotation = sample_pose(syringe_spec(size_ml), seed, axis_tilt_rad=np.radians(cfg.axis_tilt_deg),
+                               pose_range=cfg.pose_range).rotation
         cfg.extra_syringe_offset_m = tuple(float(v) for v in offset[1] * rotation[:, column])
     return cfg
 

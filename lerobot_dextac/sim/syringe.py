@@ -89,11 +89,39 @@ def nominal_axis(axis_tilt_rad: float = AXIS_TILT_RAD) -> np.ndarray:
 NOMINAL_AXIS = nominal_axis()
 NOMINAL_REST_FACE = np.array([0.0, 0.080, 0.080])  # thumb rest face centre at the start, m
 
-# Per-seed randomization (uniform): translation of the syringe frame in metres along the hand's x,
-# along the barrel axis, and along the third axis; roll of the flange about the barrel axis.
-POSE_RANGE_M = {"lateral": 0.004, "axial": 0.003, "normal": 0.003}
-ROLL_RANGE_RAD = np.radians(8.0)
 MAX_EXTRA_OFFSET_M = 0.012  # largest extra offset a caller may add (keeps the syringe reachable)
+MAX_POSE_RANGE_MM = 12.0  # largest translation half-width of the randomization (the same reach limit)
+MAX_ROLL_RANGE_DEG = 30.0
+
+
+@dataclass(frozen=True)
+class SyringePoseRange:
+    """Half-widths of the per-seed uniform randomization of the syringe pose around the nominal one.
+
+    The paper says only that the syringe pose "is randomized across trials", with no range; these are
+    estimates, chosen so that every pose stays graspable by the scripted teacher and inside the thumb's
+    reach, with the thumb landing off the press's centre by a few millimetres (docs/physics.md, "Syringe
+    pose"). Set per run with ``--env.pose_range.<field>=...`` (eval) or ``SimConfig.pose_range``.
+    """
+
+    # Across the finger flange (the hand's x axis): a syringe set down in the holder by a person lands a
+    # few mm off; +-4 mm, about a third of the 30 mL press's 12 mm radius.
+    lateral_mm: float = 4.0
+    # Along the third axis (towards the palm): +-3 mm, the play of a syringe in a clip.
+    normal_mm: float = 3.0
+    # Along the barrel axis: +-3 mm; the teacher finds the flange wherever it is along the axis.
+    axial_mm: float = 3.0
+    # Roll of the flange about the barrel axis: +-8 degrees, a flange set down not quite square to the hand.
+    roll_deg: float = 8.0
+
+    def validate(self) -> None:
+        for name in ("lateral_mm", "normal_mm", "axial_mm"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and 0.0 <= v <= MAX_POSE_RANGE_MM):
+                raise ValueError(f"pose_range.{name} must be in [0, {MAX_POSE_RANGE_MM:g}] mm, got {v!r}")
+        if not (isinstance(self.roll_deg, (int, float)) and np.isfinite(self.roll_deg)
+                and 0.0 <= self.roll_deg <= MAX_ROLL_RANGE_DEG):
+            raise ValueError(f"pose_range.roll_deg must be in [0, {MAX_ROLL_RANGE_DEG:g}] degrees, got {self.roll_deg!r}")
 
 
 @dataclass(frozen=True)
@@ -120,8 +148,10 @@ def _frame_from_axis(axis: np.ndarray, roll_rad: float) -> np.ndarray:
 
 
 def sample_pose(spec: SyringeSpec, seed: int, extra_offset_m: np.ndarray | None = None,
-                axis_tilt_rad: float = AXIS_TILT_RAD) -> SyringePose:
-    """The syringe pose of episode ``seed``: nominal pose plus a seeded uniform perturbation.
+                axis_tilt_rad: float = AXIS_TILT_RAD, pose_range: SyringePoseRange | None = None) -> SyringePose:
+    """The syringe pose of episode ``seed``: nominal pose plus a seeded uniform perturbation within
+    ``pose_range`` (None: the defaults). The same seed draws the same four numbers whatever the range, so a
+    range only scales where each seed's syringe sits.
 
     ``extra_offset_m`` (3,) adds a fixed offset in the base frame (the physics check's sensitivity sweep
     uses it to move the syringe further from where a demonstration had it). ``axis_tilt_rad`` tilts the
@@ -130,15 +160,17 @@ def sample_pose(spec: SyringeSpec, seed: int, extra_offset_m: np.ndarray | None 
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= int(seed) < 2**31:
         raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
     rng = np.random.default_rng(int(seed))
+    r = pose_range if pose_range is not None else SyringePoseRange()
+    r.validate()
     axis = nominal_axis(axis_tilt_rad)
     rotation0 = _frame_from_axis(axis, 0.0)
     lateral, normal, axial = rotation0[:, 0], rotation0[:, 1], rotation0[:, 2]
     offset = (
-        rng.uniform(-1, 1) * POSE_RANGE_M["lateral"] * lateral
-        + rng.uniform(-1, 1) * POSE_RANGE_M["normal"] * normal
-        + rng.uniform(-1, 1) * POSE_RANGE_M["axial"] * axial
+        rng.uniform(-1, 1) * (r.lateral_mm / 1000.0) * lateral
+        + rng.uniform(-1, 1) * (r.normal_mm / 1000.0) * normal
+        + rng.uniform(-1, 1) * (r.axial_mm / 1000.0) * axial
     )
-    roll = rng.uniform(-1, 1) * ROLL_RANGE_RAD
+    roll = rng.uniform(-1, 1) * np.radians(r.roll_deg)
     if extra_offset_m is not None:
         extra = np.asarray(extra_offset_m, dtype=np.float64)
         if extra.shape != (3,) or not np.all(np.isfinite(extra)) or np.linalg.norm(extra) > MAX_EXTRA_OFFSET_M:

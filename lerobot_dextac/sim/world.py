@@ -20,7 +20,7 @@ from lerobot_dextac.servo import ServoSettings
 from lerobot_dextac.sim.marker_tracking import MarkerTracker, MarkerTrackingSettings
 from lerobot_dextac.sim.outcome import OutcomeMonitor
 from lerobot_dextac.sim.scene import THUMB_REST_FRICTION, build_model
-from lerobot_dextac.sim.syringe import AXIS_TILT_RAD, SyringePose, sample_pose, syringe_spec
+from lerobot_dextac.sim.syringe import AXIS_TILT_RAD, SyringePose, SyringePoseRange, sample_pose, syringe_spec
 from lerobot_dextac.tactile.biotip import read_markers
 from lerobot_dextac.tactile.gel_model import GelModel, PadContact
 
@@ -54,6 +54,8 @@ class SimConfig:
     servo_kp_scale: float = 1.0  # servo stiffness (position gain) against the hand model's
     # The scripted teacher varies per seed like a person (grasp point, speed, push); False: nominal.
     teacher_variation: bool = True
+    # Where each seed's syringe sits: half-widths of the uniform pose randomization (sim.syringe).
+    pose_range: SyringePoseRange = field(default_factory=SyringePoseRange)
     # The XL330 settings the real hand runs (current-based position): torque ceiling = Kt x goal current.
     servo: ServoSettings = field(default_factory=ServoSettings)
     # What the BioTip's stereo tracker adds: marker noise, lost markers, one frame of latency.
@@ -67,6 +69,7 @@ class SimConfig:
             raise ValueError(f"unknown mode {self.mode!r}; allowed: {list(MODES)}")
         self.servo.validate()
         self.tracking.validate()
+        self.pose_range.validate()
         for name in ("fixed_camera_hw", "tactile_hw"):
             hw = tuple(getattr(self, name))
             if len(hw) != 2 or not all(isinstance(v, (int, np.integer)) and 8 <= v <= 2048 for v in hw):
@@ -104,7 +107,8 @@ class DextacSim:
             self.config.start = start
         extra = self.config.extra_syringe_offset_m
         self.pose: SyringePose = sample_pose(self.spec, self.config.seed, None if extra is None else np.asarray(extra),
-                                             axis_tilt_rad=np.radians(self.config.axis_tilt_deg))
+                                             axis_tilt_rad=np.radians(self.config.axis_tilt_deg),
+                                             pose_range=self.config.pose_range)
         model = build_model(self.spec, self.pose, thumb_rest_friction=self.config.thumb_rest_friction)
         model.actuator_gainprm[:, 0] *= self.config.servo_kp_scale
         model.actuator_biasprm[:, 1] *= self.config.servo_kp_scale

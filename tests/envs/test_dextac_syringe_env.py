@@ -86,6 +86,24 @@ def test_bad_config_is_a_clear_error(kw, match):
         DextacSyringeEnvConfig(**kw)
 
 
+def test_pose_range_is_an_env_setting_that_reaches_the_sim():
+    import draccus
+
+    from lerobot_dextac.envs.dextac_syringe_env import DextacSyringeEnv
+    from lerobot_dextac.sim.syringe import SyringePoseRange
+
+    cfg = draccus.parse(DextacSyringeEnvConfig, args=["--pose_range.lateral_mm=8", "--pose_range.roll_deg=0"])
+    assert cfg.pose_range == SyringePoseRange(lateral_mm=8.0, roll_deg=0.0)
+    with pytest.raises(ValueError, match="pose_range.normal_mm must be in"):
+        DextacSyringeEnvConfig(pose_range=SyringePoseRange(normal_mm=20.0))
+    env = DextacSyringeEnv(**{**cfg.env_kwargs(30), "fixed_camera_hw": (16, 16), "tactile_hw": (16, 16)})
+    try:
+        env.reset(seed=1000)
+        assert env.sim.config.pose_range == cfg.pose_range
+    finally:
+        env.close()
+
+
 def test_draccus_parses_one_size_or_a_list():
     import draccus
 

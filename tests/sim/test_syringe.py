@@ -32,3 +32,29 @@ def test_bad_offset_and_asset_path(tmp_path):
         sample_pose(spec, 0, np.array([0.05, 0, 0]))
     with pytest.raises(FileNotFoundError, match="scene MJCF not found"):
         build_model(spec, sample_pose(spec, 0), tmp_path / "missing.xml")
+
+
+def test_pose_range_scales_each_seeds_draw():
+    """The same seed draws the same four numbers: a range twice as wide puts the syringe twice as far off."""
+    from lerobot_dextac.sim.syringe import NOMINAL_REST_FACE, SyringePoseRange, nominal_axis
+
+    spec = syringe_spec(30)
+    nominal = NOMINAL_REST_FACE + spec.rest_gap_m * nominal_axis()
+    base = sample_pose(spec, 7)
+    double = sample_pose(spec, 7, pose_range=SyringePoseRange(8.0, 6.0, 6.0, 16.0))
+    np.testing.assert_allclose(double.origin_m - nominal, 2 * (base.origin_m - nominal), atol=1e-12)
+    zero = sample_pose(spec, 7, pose_range=SyringePoseRange(0.0, 0.0, 0.0, 0.0))
+    np.testing.assert_allclose(zero.origin_m, nominal, atol=1e-12)
+    np.testing.assert_allclose(zero.rotation, sample_pose(spec, 8, pose_range=SyringePoseRange(0, 0, 0, 0)).rotation)
+    lateral_only = sample_pose(spec, 7, pose_range=SyringePoseRange(4.0, 0.0, 0.0, 0.0))
+    assert abs(lateral_only.origin_m[0] - nominal[0]) <= 0.004 + 1e-12  # lateral = the hand's x axis
+    np.testing.assert_allclose(lateral_only.origin_m[1:], nominal[1:], atol=1e-12)
+
+
+@pytest.mark.parametrize("field,value", [("lateral_mm", -1.0), ("normal_mm", 13.0), ("axial_mm", float("nan")),
+                                         ("roll_deg", 45.0)])
+def test_bad_pose_range_names_the_field(field, value):
+    from lerobot_dextac.sim.syringe import SyringePoseRange
+
+    with pytest.raises(ValueError, match=rf"pose_range\.{field} must be in"):
+        sample_pose(syringe_spec(30), 0, pose_range=SyringePoseRange(**{field: value}))

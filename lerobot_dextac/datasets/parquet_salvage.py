@@ -57,6 +57,10 @@ def _leaf_multiplicities(schema) -> list[int | None]:
 def _template_footer(schema):
     """The FileMetaData pyarrow writes for ``schema`` with LeRobot's writer settings (no rows)."""
     import pyarrow.parquet as pq
+
+    from lerobot_dextac.extras import require
+
+    require("fastparquet", "repair", "salvaging a parquet file written without its footer")
     from fastparquet.cencoding import from_buffer
 
     buf = io.BytesIO()

@@ -30,6 +30,15 @@ _PLAIN_STEP = re.compile(r"step:(\d+)(?![\d.KMB])")
 _BAR_STEP = re.compile(r"(\d+)/\d+ \[[^\]]*\]$")  # tqdm's counter printed right before the log line
 
 
+def _matplotlib():
+    """matplotlib on its file backend, or an ImportError naming the experiments extra."""
+    from lerobot_dextac.extras import require
+
+    matplotlib = require("matplotlib", "experiments", "the experiments report's figures")
+    matplotlib.use("Agg")
+    return matplotlib
+
+
 def learning_curves(out: Path) -> dict[str, dict[str, list[tuple[int, float]]]]:
     """network -> loss term -> [(step, value)], parsed from lerobot-train's log lines in train_*/log.txt.
 
@@ -70,9 +79,7 @@ def training_figure(curves, fig_dir: Path) -> str | None:
     """Loss terms over training steps per network (log scale); None without logged steps."""
     if not curves:
         return None
-    import matplotlib
-
-    matplotlib.use("Agg")
+    _matplotlib()
     import matplotlib.pyplot as plt
 
     terms = _logged_terms(curves)
@@ -209,9 +216,7 @@ def _example(results, size: int, label: str) -> dict | None:
 
 def figures(results, sizes: list[int], fig_dir: Path) -> list[str]:
     """Write the PNGs; returns their file names."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    _matplotlib()
     import matplotlib.pyplot as plt
     import numpy as np
 

@@ -94,8 +94,8 @@ def _bin(name: str) -> str:
 
 
 def _config_dir() -> Path:
-    """The packaged policy configs (configs/policy/ in the repository)."""
-    here = Path(__file__).resolve().parents[2] / "configs" / "policy"
+    """The packaged policy configs (``lerobot_dextac/configs/policy``; ``configs/`` in the repository links there)."""
+    here = Path(__file__).resolve().parents[1] / "configs" / "policy"
     if not here.is_dir():
         raise FileNotFoundError(f"policy configs not found at {here}")
     return here

@@ -112,6 +112,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--grpc-port", type=int, default=9876, help="port the web viewer fetches the recording from (--web)")
     p.add_argument("--every", type=int, default=1, help="log the tactile entities of every n-th frame")
     args = p.parse_args(argv)
+    from lerobot_dextac.extras import require
+
+    require("rerun", "viz", "lerobot-dextac-viz")
     try:
         out = log_episode(args.root, args.episode, args.repo_id, save=args.save, every=args.every)
     except (ValueError, FileNotFoundError) as err:

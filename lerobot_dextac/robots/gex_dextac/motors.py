@@ -63,6 +63,10 @@ def make_bus(port: str, motor_ids=tuple(range(1, 12)), calibration: dict | None 
     """A ``DynamixelMotorsBus`` for the 11 GX11 joints (not connected). Motor names are the GX11
     joint names (``joint1``..``joint11``)."""
     from lerobot.motors import Motor, MotorNormMode
+
+    from lerobot_dextac.extras import require
+
+    require("dynamixel_sdk", "real", "the real GX11's Dynamixel bus")
     from lerobot.motors.dynamixel import DynamixelMotorsBus
 
     ids = check_motor_ids(motor_ids)

@@ -375,9 +375,18 @@ def parse_config(argv: list[str] | None) -> DemosConfig:
     return cfg
 
 
+# SVT-AV1 (LeRobot's AV1 encoder) prints about 20 info lines per stream it opens, 140 per episode of seven
+# cameras, to stderr from C; its SVT_LOG level 1 keeps errors only. Workers inherit it. An SVT_LOG the user
+# set wins.
+SVT_LOG_ERRORS_ONLY = "1"
+
+
 def main(argv: list[str] | None = None) -> int:
+    import os
+
     from lerobot.utils.utils import init_logging
 
+    os.environ.setdefault("SVT_LOG", SVT_LOG_ERRORS_ONLY)
     init_logging()
     try:
         cfg = parse_config(argv)

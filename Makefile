@@ -21,9 +21,11 @@ $(VENV)/.installed: pyproject.toml
 install: $(VENV)/.installed
 
 test: install
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q --durations=25
 
 test-fast: install
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q -m "not slow"
 
 demo: install

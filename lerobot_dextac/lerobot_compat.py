@@ -85,8 +85,17 @@ def aggregate_datasets(*args, **kwargs):
         aggregate.aggregate_data = original
 
 
-_STATS_STATE = ("_count", "_mean", "_mean_of_squares", "_min", "_max", "_histograms", "_bin_edges",
-                "_num_quantile_bins", "_quantile_list")
+_STATS_STATE = (
+    "_count",
+    "_mean",
+    "_mean_of_squares",
+    "_min",
+    "_max",
+    "_histograms",
+    "_bin_edges",
+    "_num_quantile_bins",
+    "_quantile_list",
+)
 _STATS_METHODS = ("_adjust_histograms", "_update_histograms", "_compute_quantiles")
 
 
@@ -110,8 +119,11 @@ def counting_quantile_stats():
     class CountingQuantileStats(RunningQuantileStats):
         def update(self, batch: np.ndarray) -> None:
             pixels = batch.reshape(-1, batch.shape[-1])
-            if (pixels.dtype != np.uint8 or not 2 <= len(pixels) <= pixel_stats.EXACT_SUM_MAX_PIXELS
-                    or (self._count and self._mean.size != pixels.shape[1])):
+            if (
+                pixels.dtype != np.uint8
+                or not 2 <= len(pixels) <= pixel_stats.EXACT_SUM_MAX_PIXELS
+                or (self._count and self._mean.size != pixels.shape[1])
+            ):
                 return super().update(batch)
             counts = pixel_stats.channel_value_counts(pixels)
             lo, hi = pixel_stats.value_range(counts)
@@ -121,8 +133,9 @@ def counting_quantile_stats():
             if self._count == 0:
                 self._mean, self._mean_of_squares, self._min, self._max = mean.copy(), mean_of_squares.copy(), lo, hi
                 self._histograms = [np.zeros(self._num_quantile_bins) for _ in range(len(lo))]
-                self._bin_edges = [np.linspace(lo[i] - 1e-10, hi[i] + 1e-10, self._num_quantile_bins + 1)
-                                   for i in range(len(lo))]
+                self._bin_edges = [
+                    np.linspace(lo[i] - 1e-10, hi[i] + 1e-10, self._num_quantile_bins + 1) for i in range(len(lo))
+                ]
             else:
                 widened = bool(np.any(hi > self._max) or np.any(lo < self._min))
                 self._max, self._min = np.maximum(self._max, hi), np.minimum(self._min, lo)
@@ -151,13 +164,17 @@ def counting_quantile_stats():
 
         def _compute_quantiles(self) -> list[np.ndarray]:
             targets = np.array([q * self._count for q in self._quantile_list])
-            columns = [column_stats.histogram_quantiles(h, e, targets)
-                       for h, e in zip(self._histograms, self._bin_edges, strict=True)]
+            columns = [
+                column_stats.histogram_quantiles(h, e, targets)
+                for h, e in zip(self._histograms, self._bin_edges, strict=True)
+            ]
             values = np.stack([v for v, _ in columns], axis=1)  # (quantiles, columns)
             interpolated = np.stack([m for _, m in columns], axis=1)
             # LeRobot gathers numpy scalars per quantile: float64 if one was interpolated, else the edges' dtype.
             edge_dtype = self._bin_edges[0].dtype
-            return [row if mask.any() else row.astype(edge_dtype) for row, mask in zip(values, interpolated, strict=True)]
+            return [
+                row if mask.any() else row.astype(edge_dtype) for row, mask in zip(values, interpolated, strict=True)
+            ]
 
     return CountingQuantileStats
 
@@ -181,8 +198,13 @@ def blocking_streaming_encoder(fps: int, rgb_encoder, depth_encoder, queue_maxsi
                     continue
             super().feed_frame(video_key, image)  # LeRobot's errors: no episode, or a dead encoder thread
 
-    return BlockingStreamingVideoEncoder(fps=fps, rgb_encoder=rgb_encoder, depth_encoder=depth_encoder,
-                                         queue_maxsize=queue_maxsize, encoder_threads=encoder_threads)
+    return BlockingStreamingVideoEncoder(
+        fps=fps,
+        rgb_encoder=rgb_encoder,
+        depth_encoder=depth_encoder,
+        queue_maxsize=queue_maxsize,
+        encoder_threads=encoder_threads,
+    )
 
 
 @contextlib.contextmanager
@@ -194,7 +216,8 @@ def _frames_never_dropped():
 
     original = LeRobotDataset.__dict__.get("_build_streaming_encoder")
     if not isinstance(original, staticmethod) or not {"_frame_queues", "_threads", "_episode_active"} <= set(
-            vars(StreamingVideoEncoder(fps=30))):
+        vars(StreamingVideoEncoder(fps=30))
+    ):
         logger.warning("lerobot_dextac: LeRobot's streaming encoder changed; it may drop frames that wait 0.1 s")
         yield
         return

@@ -12,5 +12,5 @@ def split_seeds(first_seed: int, n_episodes: int, parts: int) -> list[tuple[int,
     parts = min(parts, n_episodes)
     sizes = [n_episodes // parts + (1 if k < n_episodes % parts else 0) for k in range(parts)]
     starts = [first_seed + sum(sizes[:k]) for k in range(parts)]
-    return list(zip(starts, sizes))
+    return list(zip(starts, sizes, strict=False))
 

@@ -41,7 +41,8 @@ class ServoSettings:
             raise ValueError(f"current_limit_ma must be in 1..{MAX_CURRENT_MA} mA, got {self.current_limit_ma}")
         if not 0 < self.goal_current_ma <= self.current_limit_ma:
             raise ValueError(
-                f"goal_current_ma must be in 1..current_limit_ma ({self.current_limit_ma}) mA, got {self.goal_current_ma}"
+                f"goal_current_ma must be in 1..current_limit_ma ({self.current_limit_ma}) mA, "
+                f"got {self.goal_current_ma}"
             )
         if not 0 < self.goal_pwm <= MAX_GOAL_PWM:
             raise ValueError(f"goal_pwm must be in 1..{MAX_GOAL_PWM}, got {self.goal_pwm}")

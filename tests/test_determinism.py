@@ -41,9 +41,12 @@ def _train(dataset, steps: int, seed: int) -> dict[str, torch.Tensor]:
                           pretrained_backbone_weights=None, device="cpu", compile_inference=False)
     policy = make_policy(cfg, ds_meta=dataset.meta)
     pre, _ = make_pre_post_processors(cfg, dataset_stats=dataset.meta.stats)
-    data = LeRobotDataset(dataset.repo_id, root=dataset.root, delta_timestamps=resolve_delta_timestamps(cfg, dataset.meta))
-    loader = torch.utils.data.DataLoader(data, batch_size=4, shuffle=True,
-                                         generator=torch.Generator().manual_seed(seed))
+    data = LeRobotDataset(
+        dataset.repo_id, root=dataset.root, delta_timestamps=resolve_delta_timestamps(cfg, dataset.meta)
+    )
+    loader = torch.utils.data.DataLoader(
+        data, batch_size=4, shuffle=True, generator=torch.Generator().manual_seed(seed)
+    )
     opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
     policy.train()
     for _, batch in zip(range(steps), loader, strict=False):

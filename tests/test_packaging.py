@@ -72,7 +72,9 @@ def test_wheel_installs_in_a_clean_venv_and_runs_the_sim_without_extras(tmp_path
     _run([sys.executable, "-m", "pip", "--python", py, "install", "--no-deps", "--no-index", wheel])
     # Its dependencies come from this environment (offline), without the optional packages and without this
     # environment's editable install of the project: links to everything else, on the venv's path.
-    ours = Path(_run([sys.executable, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"]).stdout.strip())
+    ours = Path(
+        _run([sys.executable, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"]).stdout.strip()
+    )
     deps = tmp_path / "dependencies"
     deps.mkdir()
     for entry in ours.iterdir():
@@ -80,8 +82,13 @@ def test_wheel_installs_in_a_clean_venv_and_runs_the_sim_without_extras(tmp_path
         if entry.suffix != ".pth" and not name.startswith(OPTIONAL + OURS):
             (deps / entry.name).symlink_to(entry)
     (Path(site) / "zz_dependencies.pth").write_text(f"{deps}\n")
-    env = {"PATH": f"{venv / 'bin'}:/usr/bin:/bin", "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1",
-           "HOME": str(tmp_path), "HF_LEROBOT_HOME": str(tmp_path / "lerobot_home")}
+    env = {
+        "PATH": f"{venv / 'bin'}:/usr/bin:/bin",
+        "MUJOCO_GL": "egl",
+        "HF_HUB_OFFLINE": "1",
+        "HOME": str(tmp_path),
+        "HF_LEROBOT_HOME": str(tmp_path / "lerobot_home"),
+    }
     out = _run([py, "-c", CHECK.format(site=site, root=str(tmp_path / "ds"))], env=env, cwd=tmp_path)
     assert out.stdout.strip().endswith("ok")
     # LeRobot's own command finds the robot type through the installed plugin.

@@ -128,25 +128,27 @@ def _eval_split(args, processes: int, out: Path) -> dict:
     logs = [open(out / f"seed{s}.log", "w") for s, _ in ranges]
     t0 = time.perf_counter()
     procs = [subprocess.Popen(_eval_cmd(args, 1, False, p, s, n), stdout=log, stderr=subprocess.STDOUT, env=_env())
-             for (s, n), p, log in zip(ranges, parts, logs)]
+             for (s, n), p, log in zip(ranges, parts, logs, strict=False)]
     codes = [p.wait() for p in procs]
     for log in logs:
         log.close()
     if any(codes):
         raise RuntimeError("lerobot-eval part failed:\n" + "\n".join(
-            (out / f"seed{s}.log").read_text(errors="replace")[-2000:] for (s, _), c in zip(ranges, codes) if c))
+            (out / f"seed{s}.log").read_text(errors="replace")[-2000:]
+            for (s, _), c in zip(ranges, codes, strict=False) if c))
     merge_eval_outputs(parts, out / "merged")
     wall = time.perf_counter() - t0
     return {"wall_s": wall, "trials_per_min": 60.0 * args.eval_episodes / wall}
 
 
 def run_eval_bench(args) -> dict:
-    out: dict = {"eval.setup": f"{args.eval}, {args.eval_episodes} trials per setting, {args.eval_syringe_ml} mL, "
-                 "seeds 1000+"}
+    out: dict = {
+        "eval.setup": f"{args.eval}, {args.eval_episodes} trials per setting, {args.eval_syringe_ml} mL, seeds 1000+"
+    }
     best = None
     with tempfile.TemporaryDirectory() as tmp:
         for batch in args.eval_batch_sizes:
-            for use_async in ((False,) if batch == 1 else (False, True)):
+            for use_async in (False,) if batch == 1 else (False, True):
                 name = f"eval.batch{batch}.{'async' if use_async else 'sync'}"
                 r = _eval_once(args, batch, use_async, Path(tmp) / name)
                 for k, v in r.items():
@@ -159,8 +161,9 @@ def run_eval_bench(args) -> dict:
             for k, v in r.items():
                 out[f"{name}.{k}"] = v
             if 1 in args.eval_batch_sizes:
-                out[f"{name}.same_outcomes_as_one_process"] = (
-                    _outcomes(Path(tmp) / name / "merged") == _outcomes(Path(tmp) / "eval.batch1.sync"))
+                out[f"{name}.same_outcomes_as_one_process"] = _outcomes(Path(tmp) / name / "merged") == _outcomes(
+                    Path(tmp) / "eval.batch1.sync"
+                )
             if r["trials_per_min"] > best[1]:
                 best = (name, r["trials_per_min"])
     out["eval.fastest"] = best[0]

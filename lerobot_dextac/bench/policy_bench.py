@@ -38,7 +38,6 @@ def add_policy_bench_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _policies(args):
     import torch
-
     from lerobot.configs import FeatureType, PolicyFeature
     from lerobot.policies.act.configuration_act import ACTConfig
     from lerobot.policies.act.modeling_act import ACTPolicy

@@ -45,7 +45,7 @@ def run_sim_bench(hw: tuple[int, int] = (96, 128), n_steps: int = 150, syringe_m
         t3 = time.perf_counter()
         sim.render_tactile(clouds)
         t4 = time.perf_counter()
-        for k, v in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+        for k, v in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=False):
             v_ms = v * 1000.0
             parts[k].append(v_ms)
     out = {f"sim_{hw[0]}x{hw[1]}_{k}_ms": float(np.median(v)) for k, v in parts.items()}

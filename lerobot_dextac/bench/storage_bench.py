@@ -75,7 +75,10 @@ def _float32_cloud_layout():
         valid = np.isfinite(cloud).all(axis=-1)
         return np.where(valid[..., None], cloud, np.asarray(reference_mm, np.float32)), valid.astype(np.uint8)
 
-    with mock.patch.object(schema, "marker_features", features), mock.patch.object(demos, "encode_marker_cloud", encode):
+    with (
+        mock.patch.object(schema, "marker_features", features),
+        mock.patch.object(demos, "encode_marker_cloud", encode),
+    ):
         yield
 
 
@@ -104,9 +107,12 @@ def _readability(png_ds, vid_ds, rows: list[int]) -> dict[str, float]:
             found += int((d <= MATCH_PX).sum())
             shifts.extend(d[d <= MATCH_PX].tolist())
             extra += int((dist.min(axis=0) > MATCH_PX).sum())
-    return {"markers_per_image_png": ref_n / max(1, len(rows) * len(TACTILE_CAMERAS)),
-            "marker_recall": found / max(1, ref_n), "markers_extra_fraction": extra / max(1, ref_n),
-            "marker_shift_px_median": float(np.median(shifts)) if shifts else float("nan")}
+    return {
+        "markers_per_image_png": ref_n / max(1, len(rows) * len(TACTILE_CAMERAS)),
+        "marker_recall": found / max(1, ref_n),
+        "markers_extra_fraction": extra / max(1, ref_n),
+        "marker_shift_px_median": float(np.median(shifts)) if shifts else float("nan"),
+    }
 
 
 def _sample_ms(ds, rows: list[int]) -> float:
@@ -129,8 +135,10 @@ def run_storage_bench(args) -> dict:
     keep = Path(args.storage_keep) if args.storage_keep else None
     tmp = Path(tempfile.mkdtemp(prefix="dextac_storage_"))
     base = keep or tmp
-    out: dict = {"storage.setup": f"{args.storage_demos} demos, 30 mL, open start, seeds {args.storage_first_seed}+, "
-                 "96x128 images, 7 cameras"}
+    out: dict = {
+        "storage.setup": f"{args.storage_demos} demos, 30 mL, open start, seeds {args.storage_first_seed}+, "
+        "96x128 images, 7 cameras"
+    }
     try:
         png_root = base / "png"
         if not png_root.exists():
@@ -150,8 +158,14 @@ def run_storage_bench(args) -> dict:
         old_root = base / "png_float32_clouds"
         if not old_root.exists():
             with _float32_cloud_layout():
-                record_size(30, args.storage_demos, old_root, "local/png_float32_clouds", seed=args.storage_first_seed,
-                            use_videos=False)
+                record_size(
+                    30,
+                    args.storage_demos,
+                    old_root,
+                    "local/png_float32_clouds",
+                    seed=args.storage_first_seed,
+                    use_videos=False,
+                )
         old_bytes = _bytes(old_root)
         for k, v in old_bytes.items():
             out[f"storage.png_float32_clouds.bytes_per_demo.{k}"] = v / n_demos
@@ -161,8 +175,15 @@ def run_storage_bench(args) -> dict:
             root = base / name
             if not root.exists():  # demonstrations are deterministic per seed: the same frames as png
                 t0 = time.perf_counter()
-                record_size(30, args.storage_demos, root, f"local/{name}", seed=args.storage_first_seed, use_videos=True,
-                            rgb_encoder=RGBEncoderConfig(**SETTINGS[name]))
+                record_size(
+                    30,
+                    args.storage_demos,
+                    root,
+                    f"local/{name}",
+                    seed=args.storage_first_seed,
+                    use_videos=True,
+                    rgb_encoder=RGBEncoderConfig(**SETTINGS[name]),
+                )
                 out[f"storage.{name}.record_s"] = time.perf_counter() - t0
             vid = LeRobotDataset(f"local/{name}", root=root)
             sizes = _bytes(root)
@@ -176,21 +197,30 @@ def run_storage_bench(args) -> dict:
             roots[name] = root
         if args.storage_train_steps:
             for name, root in roots.items():
-                ns = argparse.Namespace(train_repo_id=f"local/{name}", train_e2e=str(root), train_batch_size=8,
-                                        train_steps=args.storage_train_steps)
+                ns = argparse.Namespace(
+                    train_repo_id=f"local/{name}",
+                    train_e2e=str(root),
+                    train_batch_size=8,
+                    train_steps=args.storage_train_steps,
+                )
                 r = _train_once("dextac_act", ns, 0, tmp / f"train_{name}")
                 out[f"storage.{name}.train_samples_per_s"] = r["samples_per_s"]
                 out[f"storage.{name}.train_data_s"] = r["data_s"]
             # LeRobot's own reader on the demos' default storage: what the column-first queries save.
-            ns = argparse.Namespace(train_repo_id="local/stock", train_e2e=str(roots.get(DEMOS_DEFAULT, root)),
-                                    train_batch_size=8, train_steps=args.storage_train_steps)
+            ns = argparse.Namespace(
+                train_repo_id="local/stock",
+                train_e2e=str(roots.get(DEMOS_DEFAULT, root)),
+                train_batch_size=8,
+                train_steps=args.storage_train_steps,
+            )
             r = _train_once("dextac_act", ns, 0, tmp / "train_stock", ("--policy.fast_chunk_queries=false",))
             out["storage.stock_reader.train_samples_per_s"] = r["samples_per_s"]
             out["storage.stock_reader.train_data_s"] = r["data_s"]
             for name in [*roots, "stock_reader"]:
                 if name != "png":
-                    out[f"storage.{name}.train_vs_png"] = (out[f"storage.{name}.train_samples_per_s"]
-                                                           / out["storage.png.train_samples_per_s"])
+                    out[f"storage.{name}.train_vs_png"] = (
+                        out[f"storage.{name}.train_samples_per_s"] / out["storage.png.train_samples_per_s"]
+                    )
         out["storage.load_avg_1min_after"] = os.getloadavg()[0]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

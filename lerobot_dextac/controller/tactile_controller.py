@@ -46,8 +46,8 @@ from lerobot_dextac.controller.config_tactile_controller import (  # noqa: F401 
     TactileControllerConfig,
 )
 from lerobot_dextac.controller.kinematics import HandKinematics, servo_force_limit
-from lerobot_dextac.servo import ServoSettings
 from lerobot_dextac.features import COP_SLICE, FINGERS, FORCE_SLICE, JOINT_SLICE, N_JOINTS, STATE_KEYS
+from lerobot_dextac.servo import ServoSettings
 from lerobot_dextac.tactile.biotip import cop_is_valid
 
 logger = logging.getLogger(__name__)

@@ -12,7 +12,11 @@ from lerobot_dextac.features import FINGER_JOINTS, FINGERS, FIXED_CAMERA, STEREO
 
 _STATE_DOC = {
     "pos": ("rad", "joint angle, GX11 order: thumb joint1-3, index joint4-7, middle joint8-11"),
-    "force_n": ("N", "fingertip normal force f_z (DexTac eq. 3: summed z-displacement of pressed markers x force gain), >= 0 when pressed"),
+    "force_n": (
+        "N",
+        "fingertip normal force f_z (DexTac eq. 3: summed z-displacement of pressed markers x force gain), "
+        ">= 0 when pressed",
+    ),
     "cop_x_mm": ("mm", "centre of pressure x (eq. 4), fingertip sensor frame"),
     "cop_y_mm": ("mm", "centre of pressure y (eq. 4), fingertip sensor frame"),
 }
@@ -55,9 +59,12 @@ def card_description(info: dict, episodes: list[dict] | None = None, notes: str 
     for key, ft in feats.items():
         shape = "x".join(str(s) for s in ft["shape"])
         if key in ("observation.state", "action"):
-            what = ("measured state at the frame's start" if key == "observation.state" else
-                    "DexTac action a_t taught in this frame = {joint positions after the step (rad), measured F (N), "
-                    "measured C (mm)}; on deployment the targets {q_d, F_d, C_d}")
+            what = (
+                "measured state at the frame's start"
+                if key == "observation.state"
+                else "DexTac action a_t taught in this frame = {joint positions after the step (rad), measured F (N), "
+                "measured C (mm)}; on deployment the targets {q_d, F_d, C_d}"
+            )
             lines.append(f"| `{key}` | {ft['dtype']} | {shape} | see below | {what} |")
         elif key.startswith("observation.images."):
             cam = key.rsplit(".", 1)[1]
@@ -69,36 +76,60 @@ def card_description(info: dict, episodes: list[dict] | None = None, notes: str 
             lines.append(f"| `{key}` | {ft['dtype']} | {shape} | uint8 RGB | {what} |")
         elif key.startswith("observation.tactile.") and key.endswith("_valid"):
             finger = key.rsplit(".", 1)[1].split("_")[0]
-            lines.append(f"| `{key}` | {ft['dtype']} | {shape} | - | {finger} fingertip marker validity: 1 tracked, "
-                         "0 lost (its displacement is then stored as 0) |")
+            lines.append(
+                f"| `{key}` | {ft['dtype']} | {shape} | - | {finger} fingertip marker validity: 1 tracked, "
+                "0 lost (its displacement is then stored as 0) |"
+            )
         elif key.startswith("observation.tactile."):
             finger = key.rsplit(".", 1)[1].split("_")[0]
-            lines.append(f"| `{key}` | {ft['dtype']} | {shape} | 10 um | {finger} fingertip marker displacement "
-                         "P_i(t) - P_i(0), 415 markers x (x, y, z), sensor frame; P_i(0) in meta/dextac_biotip.json; "
-                         "0 for a lost marker, see its mask |")
+            lines.append(
+                f"| `{key}` | {ft['dtype']} | {shape} | 10 um | {finger} fingertip marker displacement "
+                "P_i(t) - P_i(0), 415 markers x (x, y, z), sensor frame; P_i(0) in meta/dextac_biotip.json; "
+                "0 for a lost marker, see its mask |"
+            )
         elif key in ("timestamp",):
             lines.append(f"| `{key}` | {ft['dtype']} | {shape} | s | time since episode start |")
         else:
             lines.append(f"| `{key}` | {ft['dtype']} | {shape} | - | LeRobot index |")
     names = feats.get("observation.state", {}).get("names") or []
     if names:
-        lines += ["", "Components of `observation.state` and `action` (same names, same order):", "",
-                  "| # | name | unit | meaning |", "|---|---|---|---|"]
+        lines += [
+            "",
+            "Components of `observation.state` and `action` (same names, same order):",
+            "",
+            "| # | name | unit | meaning |",
+            "|---|---|---|---|",
+        ]
         for i, n in enumerate(names):
             unit, what = _name_doc(n)
             lines.append(f"| {i} | `{n}` | {unit} | {what} |")
-    lines += ["", "### Frames", "", FRAMES_DOC, "",
-              "Force and CoP in `observation.state` are computed from the marker cloud of the same frame with "
-              "eqs. (1)-(4) (`lerobot_dextac.tactile.biotip.read_markers`); the marker clouds let you recompute "
-              "them with other thresholds or gains.",
-              "", "Tactile images: " + ", ".join(f"`{tactile_camera(f, s)}`" for f in FINGERS for s in STEREO_SIDES)
-              + " (one stereo pair per fingertip)."]
+    lines += [
+        "",
+        "### Frames",
+        "",
+        FRAMES_DOC,
+        "",
+        "Force and CoP in `observation.state` are computed from the marker cloud of the same frame with "
+        "eqs. (1)-(4) (`lerobot_dextac.tactile.biotip.read_markers`); the marker clouds let you recompute "
+        "them with other thresholds or gains.",
+        "",
+        "Tactile images: "
+        + ", ".join(f"`{tactile_camera(f, s)}`" for f in FINGERS for s in STEREO_SIDES)
+        + " (one stereo pair per fingertip).",
+    ]
     if episodes:
-        lines += ["", "### Episodes", "", "| episode | syringe (mL) | seed | frames | outcome | reason |",
-                  "|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            "### Episodes",
+            "",
+            "| episode | syringe (mL) | seed | frames | outcome | reason |",
+            "|---|---|---|---|---|---|",
+        ]
         for e in episodes:
-            lines.append(f"| {e.get('episode_index')} | {e.get('syringe_ml')} | {e.get('seed')} | {e.get('frames')} | "
-                         f"{e.get('outcome')} | {e.get('reason')} |")
+            lines.append(
+                f"| {e.get('episode_index')} | {e.get('syringe_ml')} | {e.get('seed')} | {e.get('frames')} | "
+                f"{e.get('outcome')} | {e.get('reason')} |"
+            )
     if notes:
         lines += ["", notes]
     return "\n".join(lines)
@@ -107,15 +138,22 @@ def card_description(info: dict, episodes: list[dict] | None = None, notes: str 
 CARD_TAGS = ["dextac", "tactile", "dexterous-hand", "kinesthetic-teaching"]
 
 
-def write_card(root: str | Path, repo_id: str | None = None, episodes: list[dict] | None = None, notes: str = "",
-               license: str = "apache-2.0") -> Path:
+def write_card(
+    root: str | Path,
+    repo_id: str | None = None,
+    episodes: list[dict] | None = None,
+    notes: str = "",
+    license: str = "apache-2.0",
+) -> Path:
     """Write README.md (dataset card) into the dataset root from its meta/info.json."""
     from lerobot.datasets.utils import create_lerobot_dataset_card
 
     root = Path(root)
     info = json.loads((root / "meta" / "info.json").read_text())
     card = create_lerobot_dataset_card(
-        tags=CARD_TAGS, license=license, repo_id=repo_id,
+        tags=CARD_TAGS,
+        license=license,
+        repo_id=repo_id,
         dataset_description=card_description(info, episodes, notes),
         dataset_structure=f"[meta/info.json](meta/info.json):\n```json\n{json.dumps(info, indent=2)}\n```\n",
     )
@@ -124,13 +162,19 @@ def write_card(root: str | Path, repo_id: str | None = None, episodes: list[dict
     return path
 
 
-def push_dataset(root: str | Path, repo_id: str, tags: list[str] | None = None, private: bool | None = None,
-                 episodes: list[dict] | None = None) -> None:
+def push_dataset(
+    root: str | Path,
+    repo_id: str,
+    tags: list[str] | None = None,
+    private: bool | None = None,
+    episodes: list[dict] | None = None,
+) -> None:
     """Upload the dataset at ``root`` as ``repo_id`` with LeRobot's ``push_to_hub``, the card carrying our
     feature table and per-episode outcomes (what lerobot-record's ``--dataset.push_to_hub`` does)."""
     from lerobot.datasets import LeRobotDataset
 
     ds = LeRobotDataset(repo_id, root=root)
     info = json.loads((Path(root) / "meta" / "info.json").read_text())
-    ds.push_to_hub(tags=[*CARD_TAGS, *(tags or [])], private=private,
-                   dataset_description=card_description(info, episodes))
+    ds.push_to_hub(
+        tags=[*CARD_TAGS, *(tags or [])], private=private, dataset_description=card_description(info, episodes)
+    )

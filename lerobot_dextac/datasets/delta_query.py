@@ -31,7 +31,9 @@ def query_hf_dataset(self, query_indices: dict[str, list[int]]) -> dict:
     for key, q_idx in query_indices.items():
         if key in self._meta.video_keys:
             continue
-        relative = q_idx if self._absolute_to_relative_idx is None else [self._absolute_to_relative_idx[i] for i in q_idx]
+        relative = (
+            q_idx if self._absolute_to_relative_idx is None else [self._absolute_to_relative_idx[i] for i in q_idx]
+        )
         try:
             view = cache.get(key)
             if view is None or view[0] is not self.hf_dataset:

@@ -84,7 +84,9 @@ def stored_clouds(columns: dict[str, np.ndarray], tactile: dict | None = None) -
     from lerobot_dextac.datasets.schema import decode_marker_cloud, reference_clouds
 
     refs = reference_clouds(tactile)
-    return {f: decode_marker_cloud(columns[marker_cloud_key(f)], columns[marker_valid_key(f)], refs[f]) for f in FINGERS}
+    return {
+        f: decode_marker_cloud(columns[marker_cloud_key(f)], columns[marker_valid_key(f)], refs[f]) for f in FINGERS
+    }
 
 
 def _mean_bounds(base: np.ndarray, ambiguous: np.ndarray, min_count: int) -> tuple[float, float]:
@@ -122,8 +124,13 @@ def gel_radius_mm(reference_mm: np.ndarray) -> float:
     return float(np.nanmax(np.hypot(reference_mm[:, 0], reference_mm[:, 1])))
 
 
-def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.ndarray],
-                     tactile: dict | None = None, position_error_mm: float | None = None) -> dict[str, np.ndarray]:
+def force_cop_errors(
+    state: np.ndarray,
+    names: list[str],
+    clouds: dict[str, np.ndarray],
+    tactile: dict | None = None,
+    position_error_mm: float | None = None,
+) -> dict[str, np.ndarray]:
     """How far the stored force (N) and CoP (mm, worst of x/y) lie outside what the gated eqs. (2)-(4) can give
     on the stored clouds (T, 415, 3), each coordinate known to ``position_error_mm`` (default: half the 10 um
     storage step, plus float32 slack). Zero when consistent; a cloud joined to the wrong frame, a corrupted
@@ -155,8 +162,14 @@ def force_cop_errors(state: np.ndarray, names: list[str], clouds: dict[str, np.n
             cloud = np.asarray(clouds[f][r], np.float64)
             stored_f = float(state[r, idx[f"{f}.force_n"]])
             stored_c = np.array([state[r, idx[f"{f}.cop_x_mm"]], state[r, idx[f"{f}.cop_y_mm"]]], np.float64)
-            reading = biotip.read_markers(cloud, ref, threshold_mm=thr, force_gain_n_per_mm=gain_f,
-                                          min_contact_markers=min_markers, cop_min_force_n=min_force)
+            reading = biotip.read_markers(
+                cloud,
+                ref,
+                threshold_mm=thr,
+                force_gain_n_per_mm=gain_f,
+                min_contact_markers=min_markers,
+                cop_min_force_n=min_force,
+            )
             out["force_dev_n"][r, j] = abs(reading.force_n - stored_f)
             out["cop_dev_mm"][r, j] = float(np.max(np.abs(reading.cop_mm - stored_c)))
             valid = np.isfinite(cloud).all(axis=-1)
@@ -206,15 +219,19 @@ def cop_label_problem(vectors: np.ndarray, names: list[str], tactile: dict | Non
         stray = invalid & (np.abs(cop - np.asarray(biotip.NO_CONTACT_COP_MM)).max(axis=1) > COP_TOL_MM)
         if stray.any():
             r = int(np.flatnonzero(stray)[0])
-            return (f"has {int(stray.sum())} {f} CoP values without contact (first: frame {r}, F = {force[r]:.4f} N, "
-                    f"CoP = {cop[r].round(2).tolist()} mm; below {min_force} N the CoP must be "
-                    f"{list(biotip.NO_CONTACT_COP_MM)})")
+            return (
+                f"has {int(stray.sum())} {f} CoP values without contact (first: frame {r}, F = {force[r]:.4f} N, "
+                f"CoP = {cop[r].round(2).tolist()} mm; below {min_force} N the CoP must be "
+                f"{list(biotip.NO_CONTACT_COP_MM)})"
+            )
         edge = gel_radius_mm(refs[f]) + GEL_EDGE_SLACK_MM
         off = np.hypot(cop[:, 0], cop[:, 1]) > edge
         if off.any():
             r = int(np.flatnonzero(off)[0])
-            return (f"has {int(off.sum())} {f} CoP values off the gel (first: frame {r}, {np.hypot(*cop[r]):.2f} mm from "
-                    f"the dome axis; the gel ends within {edge:.1f} mm)")
+            return (
+                f"has {int(off.sum())} {f} CoP values off the gel (first: frame {r}, {np.hypot(*cop[r]):.2f} mm from "
+                f"the dome axis; the gel ends within {edge:.1f} mm)"
+            )
     return None
 
 
@@ -234,8 +251,12 @@ def video_frames_in_episode(times_s: np.ndarray, from_s: float, to_s: float) -> 
     return int(np.count_nonzero((times_s >= from_s - half) & (times_s < to_s - half)))
 
 
-def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_per_episode: int = 3,
-                  expected_frames: dict[int, int] | None = None) -> IntegrityReport:
+def check_dataset(
+    root: str | Path,
+    repo_id: str = "local/dextac",
+    image_frames_per_episode: int = 3,
+    expected_frames: dict[int, int] | None = None,
+) -> IntegrityReport:
     """Run every check; returns a report (``report.ok``, ``report.failures``)."""
     from lerobot.datasets import LeRobotDataset
 
@@ -252,8 +273,11 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
     marker_keys = [k for f in FINGERS for k in (marker_cloud_key(f), marker_valid_key(f))]
     has_markers = all(k in ds.meta.features for k in marker_keys)
     has_flags = COP_VALID_KEY in ds.meta.features
-    cols = (["episode_index", "frame_index", "timestamp", "observation.state", "action"]
-            + (marker_keys if has_markers else []) + ([COP_VALID_KEY] if has_flags else []))
+    cols = (
+        ["episode_index", "frame_index", "timestamp", "observation.state", "action"]
+        + (marker_keys if has_markers else [])
+        + ([COP_VALID_KEY] if has_flags else [])
+    )
     table = ds.hf_dataset.select_columns(cols).with_format("numpy")
     data = {c: np.asarray(table[c]) for c in cols}
     if len(data["episode_index"]) != rep.frames:
@@ -263,10 +287,14 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
         expected_frames = {e["episode_index"]: e["frames"] for e in log} if log else None
     tactile = read_biotip_meta(root)
     if tactile is not None and gate_parameters(tactile) is None:
-        fail.append(f"{root / BIOTIP_META} has no contact gate (min_contact_markers, cop_min_force_n): recorded before "
-                    "CoP labels were gated, so frames without contact may carry a CoP; record it again")
+        fail.append(
+            f"{root / BIOTIP_META} has no contact gate (min_contact_markers, cop_min_force_n): recorded before "
+            "CoP labels were gated, so frames without contact may carry a CoP; record it again"
+        )
     if has_markers and tactile is None:
-        logger.warning("%s has no %s: recomputing force/CoP with today's reference dome and gain", root, "meta/dextac_biotip.json")
+        logger.warning(
+            "%s has no %s: recomputing force/CoP with today's reference dome and gain", root, "meta/dextac_biotip.json"
+        )
     segments = {int(e["episode_index"]): e for e in ds.meta.episodes}  # one pass: each row formats ~200 stats
     ep_lengths = {ep: int(e["length"]) for ep, e in segments.items()}
     file_times: dict[Path, np.ndarray] = {}
@@ -283,11 +311,14 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
             if path not in file_times:
                 file_times[path] = video_frame_times_s(path)
             seg = segments[ep]
-            n = video_frames_in_episode(file_times[path], float(seg[f"videos/{key}/from_timestamp"]),
-                                        float(seg[f"videos/{key}/to_timestamp"]))
+            n = video_frames_in_episode(
+                file_times[path], float(seg[f"videos/{key}/from_timestamp"]), float(seg[f"videos/{key}/to_timestamp"])
+            )
             if n != length:
-                fail.append(f"episode {ep}: {key} holds {n} video frames for its {length} frames (an encoder that "
-                            "fell behind drops frames, and the later ones then show earlier moments)")
+                fail.append(
+                    f"episode {ep}: {key} holds {n} video frames for its {length} frames (an encoder that "
+                    "fell behind drops frames, and the later ones then show earlier moments)"
+                )
         fi = data["frame_index"][rows]
         if not np.array_equal(fi, np.arange(len(rows))):
             fail.append(f"episode {ep}: frame_index is not 0..{len(rows) - 1}")
@@ -298,7 +329,9 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
             problem = cop_label_problem(np.asarray(data[column][rows], np.float64), names, tactile)
             if problem:
                 fail.append(f"episode {ep}: {column} {problem}")
-        if has_flags and not np.array_equal(data[COP_VALID_KEY][rows], cop_valid_flags(data["observation.state"][rows], names)):
+        if has_flags and not np.array_equal(
+            data[COP_VALID_KEY][rows], cop_valid_flags(data["observation.state"][rows], names)
+        ):
             fail.append(f"episode {ep}: {COP_VALID_KEY} disagrees with the stored forces (tactile.biotip.cop_is_valid)")
         if has_markers:
             clouds = stored_clouds({k: data[k][rows] for k in marker_keys}, tactile)
@@ -310,9 +343,11 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
             bad = np.flatnonzero((errs["force_n"] > FORCE_TOL_N).any(1) | (errs["cop_mm"] > COP_TOL_MM).any(1))
             if len(bad):
                 r = int(bad[0])
-                fail.append(f"episode {ep}: {len(bad)} frames (first: {r}) whose stored force/CoP differ from eqs. "
-                            f"(3)-(4) on the stored markers by up to {errs['force_n'][r].max():.4f} N / "
-                            f"{errs['cop_mm'][r].max():.4f} mm")
+                fail.append(
+                    f"episode {ep}: {len(bad)} frames (first: {r}) whose stored force/CoP differ from eqs. "
+                    f"(3)-(4) on the stored markers by up to {errs['force_n'][r].max():.4f} N / "
+                    f"{errs['cop_mm'][r].max():.4f} mm"
+                )
         # Tactile images during contact: a few frames with the largest total force.
         state = data["observation.state"][rows]
         total = sum(state[:, idx[f"{f}.force_n"]] for f in FINGERS)
@@ -339,9 +374,13 @@ def check_dataset(root: str | Path, repo_id: str = "local/dextac", image_frames_
                     img, img0 = _gray(item[key]), _gray(items[r0][key])
                     if img.std() < IMAGE_MIN_STD:
                         fail.append(f"episode {ep} frame {r}: {key} is blank during contact (std {img.std():.2f})")
-                    elif int((np.abs(img - img0) > IMAGE_CHANGE_LEVELS).sum()) < max(4, IMAGE_MIN_CHANGED_FRACTION * img.size):
-                        fail.append(f"episode {ep} frame {r}: {key} looks the same at {force[r]:.2f} N as at "
-                                    f"{force[r0]:.2f} N (frame {r0})")
+                    elif int((np.abs(img - img0) > IMAGE_CHANGE_LEVELS).sum()) < max(
+                        4, IMAGE_MIN_CHANGED_FRACTION * img.size
+                    ):
+                        fail.append(
+                            f"episode {ep} frame {r}: {key} looks the same at {force[r]:.2f} N as at "
+                            f"{force[r0]:.2f} N (frame {r0})"
+                        )
     return rep
 
 

@@ -85,11 +85,13 @@ def add_markers_from_logs(root: str | Path, log_dirs, repo_id: str = "local/dext
         if hit is None:
             raise MarkerLogError(
                 f"episode {ep} ({len(rows)} frames) is in none of the {len(sessions)} marker log(s) under "
-                f"{[str(d) for d in log_dirs]}: recorded with --robot.log_markers=false, another --robot.marker_log_dir, "
-                "or with a processor that changed observation.state; the dataset is unchanged")
+                f"{[str(d) for d in log_dirs]}: recorded with --robot.log_markers=false, another "
+                "--robot.marker_log_dir, "
+                "or with a processor that changed observation.state; the dataset is unchanged"
+            )
         s, j = hit
         path, header, log_rows = sessions[s]
-        block = log_rows[j:j + len(rows)]
+        block = log_rows[j : j + len(rows)]
         refs = header.get("tactile", {}).get("reference_mm", {})
         if tactile is None and header.get("tactile"):
             tactile = header["tactile"]
@@ -134,12 +136,12 @@ def _copy_sidecars(src: Path, dst: Path) -> None:
             shutil.copy2(p, dst / "meta" / p.name)
 
 
-def _write_marker_stats(root: Path, values: dict[str, np.ndarray], ep_index: np.ndarray, compute_episode_stats,
-                        aggregate_stats) -> None:
+def _write_marker_stats(
+    root: Path, values: dict[str, np.ndarray], ep_index: np.ndarray, compute_episode_stats, aggregate_stats
+) -> None:
     """LeRobot's per-episode stats of the new columns in meta/episodes, and their aggregate in stats.json
     (``add_features`` copies the old stats only)."""
     import pandas as pd
-
     from lerobot.datasets.io_utils import load_stats, write_stats
     from lerobot.utils.utils import flatten_dict
 
@@ -172,9 +174,14 @@ def marker_consistency(root: str | Path, repo_id: str = "local/dextac") -> dict:
     table = ds.hf_dataset.select_columns(cols).with_format("numpy")
     tactile = read_biotip_meta(root)
     clouds = stored_clouds({k: np.asarray(table[k]) for k in cols[1:]}, tactile)
-    errs = force_cop_errors(np.asarray(table["observation.state"]), ds.meta.features["observation.state"]["names"],
-                            clouds, tactile)
+    errs = force_cop_errors(
+        np.asarray(table["observation.state"]), ds.meta.features["observation.state"]["names"], clouds, tactile
+    )
     ef, ec = float(errs["force_n"].max(initial=0.0)), float(errs["cop_mm"].max(initial=0.0))
-    return {"max_force_err_n": ef, "max_cop_err_mm": ec, "ok": ef <= FORCE_TOL_N and ec <= COP_TOL_MM,
-            "max_force_dev_n": float(errs["force_dev_n"].max(initial=0.0)),
-            "max_cop_dev_mm": float(errs["cop_dev_mm"].max(initial=0.0))}
+    return {
+        "max_force_err_n": ef,
+        "max_cop_err_mm": ec,
+        "ok": ef <= FORCE_TOL_N and ec <= COP_TOL_MM,
+        "max_force_dev_n": float(errs["force_dev_n"].max(initial=0.0)),
+        "max_cop_dev_mm": float(errs["cop_dev_mm"].max(initial=0.0)),
+    }

@@ -265,7 +265,8 @@ def repair_dataset(root: str | Path) -> dict:
     job = _Repair(root)
     before = job.info.total_episodes
     job.salvage_data_files()
-    for path in sorted((root / "meta" / "episodes").rglob("*.parquet")) if (root / "meta" / "episodes").is_dir() else []:
+    episodes_dir = root / "meta" / "episodes"
+    for path in sorted(episodes_dir.rglob("*.parquet")) if episodes_dir.is_dir() else []:
         if not _readable(path):
             job.move_aside(path)  # its rows are rebuilt from the data below
     rows = []
@@ -275,7 +276,9 @@ def repair_dataset(root: str | Path) -> dict:
     on_disk = job.data_by_episode()
     kept = []
     for want, row in enumerate(rows):
-        data_file = root / job.info.data_path.format(chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
+        data_file = root / job.info.data_path.format(
+            chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
+        )
         have = on_disk.get(want)
         if row["episode_index"] != want or have is None or have[0] != data_file or have[1].num_rows != row["length"]:
             break  # the first episode not fully on disk: it and everything after it are unfinished
@@ -318,8 +321,12 @@ def repair_dataset(root: str | Path) -> dict:
         elif max(eps) >= total:
             table = pq.read_table(path)
             job.move_aside(path, copy=True)
-            pq.write_table(table.filter(pc.less(table.column("episode_index"), total)), path,
-                           compression="snappy", use_dictionary=True)
+            pq.write_table(
+                table.filter(pc.less(table.column("episode_index"), total)),
+                path,
+                compression="snappy",
+                use_dictionary=True,
+            )
     # Frames an unfinished episode left for the image writer / video encoder.
     images = root / "images"
     for folder in sorted(images.glob("*/episode-*")) if images.is_dir() else []:
@@ -332,6 +339,13 @@ def repair_dataset(root: str | Path) -> dict:
     from lerobot.datasets.io_utils import load_info
 
     info = load_info(root)
-    return {"root": str(root), "episodes": total, "frames": info.total_frames, "info_said": before,
-            "rebuilt_episodes": list(range(n, total)), "salvaged": job.salvaged,
-            "dropped_episodes": dropped, "moved_aside": job.moved}
+    return {
+        "root": str(root),
+        "episodes": total,
+        "frames": info.total_frames,
+        "info_said": before,
+        "rebuilt_episodes": list(range(n, total)),
+        "salvaged": job.salvaged,
+        "dropped_episodes": dropped,
+        "moved_aside": job.moved,
+    }

@@ -24,7 +24,9 @@ logger = logging.getLogger(__name__)
 PAPER_THRESHOLD_DEG = 0.5
 
 
-def joint_change_deg(state: np.ndarray, action: np.ndarray, state_names: list[str], action_names: list[str]) -> np.ndarray:
+def joint_change_deg(
+    state: np.ndarray, action: np.ndarray, state_names: list[str], action_names: list[str]
+) -> np.ndarray:
     """Largest |action joint - state joint| per frame, degrees. state/action: (T, D)."""
     si = [state_names.index(k) for k in JOINT_KEYS]
     ai = [action_names.index(k) for k in JOINT_KEYS]
@@ -41,8 +43,12 @@ def keep_mask(dataset, threshold_deg: float = PAPER_THRESHOLD_DEG) -> np.ndarray
         if missing:
             raise ValueError(f"dataset has no joint names {missing[:3]}… in {key!r}: not a DexTac dataset")
     table = dataset.hf_dataset.select_columns(["observation.state", "action"]).with_format("numpy")
-    change = joint_change_deg(np.asarray(table["observation.state"]), np.asarray(table["action"]),
-                              feats["observation.state"]["names"], feats["action"]["names"])
+    change = joint_change_deg(
+        np.asarray(table["observation.state"]),
+        np.asarray(table["action"]),
+        feats["observation.state"]["names"],
+        feats["action"]["names"],
+    )
     return change >= threshold_deg
 
 
@@ -60,9 +66,15 @@ def _to_hwc_uint8(x) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
-def filter_dataset(src_root: str | Path, dst_root: str | Path, threshold_deg: float = PAPER_THRESHOLD_DEG,
-                   src_repo_id: str = "local/dextac", dst_repo_id: str | None = None, min_frames: int = 1,
-                   use_videos: bool | None = None) -> dict:
+def filter_dataset(
+    src_root: str | Path,
+    dst_root: str | Path,
+    threshold_deg: float = PAPER_THRESHOLD_DEG,
+    src_repo_id: str = "local/dextac",
+    dst_repo_id: str | None = None,
+    min_frames: int = 1,
+    use_videos: bool | None = None,
+) -> dict:
     """Write the kept frames of ``src_root`` into a new dataset at ``dst_root`` (must not exist).
 
     Episodes left with fewer than ``min_frames`` frames are dropped. ``use_videos``: store the images as
@@ -90,14 +102,27 @@ def filter_dataset(src_root: str | Path, dst_root: str | Path, threshold_deg: fl
             ft.pop("info", None)  # codec facts of the source's videos; LeRobot writes the new ones
     if dst_root.is_dir():
         dst_root.rmdir()
-    dst = LeRobotDataset.create(dst_repo_id or f"{src_repo_id}_filtered", src.fps, features, root=dst_root,
-                                robot_type=src.meta.robot_type, use_videos=use_videos)
+    dst = LeRobotDataset.create(
+        dst_repo_id or f"{src_repo_id}_filtered",
+        src.fps,
+        features,
+        root=dst_root,
+        robot_type=src.meta.robot_type,
+        use_videos=use_videos,
+    )
     raw = src.hf_dataset.with_format(None)
     tasks = {int(i): str(t) for t, i in zip(src.meta.tasks.index, src.meta.tasks["task_index"], strict=True)}
     ep_col = np.asarray(src.hf_dataset.select_columns(["episode_index"]).with_format("numpy")["episode_index"])
     log = {e["episode_index"]: e for e in read_episode_log(src_root)}
-    summary = {"threshold_deg": threshold_deg, "repo_id": dst.repo_id, "root": str(dst_root), "video": use_videos,
-               "src_frames": int(len(mask)), "kept_frames": 0, "episodes": []}
+    summary = {
+        "threshold_deg": threshold_deg,
+        "repo_id": dst.repo_id,
+        "root": str(dst_root),
+        "video": use_videos,
+        "src_frames": int(len(mask)),
+        "kept_frames": 0,
+        "episodes": [],
+    }
     new_log = []
     from tqdm import tqdm
 
@@ -118,7 +143,9 @@ def filter_dataset(src_root: str | Path, dst_root: str | Path, threshold_deg: fl
                     if ft["dtype"] in ("image", "video"):
                         frame[k] = _to_hwc_uint8(v)
                     else:
-                        frame[k] = (v.numpy() if hasattr(v, "numpy") else np.asarray(v, dtype=ft["dtype"])).astype(ft["dtype"])
+                        frame[k] = (v.numpy() if hasattr(v, "numpy") else np.asarray(v, dtype=ft["dtype"])).astype(
+                            ft["dtype"]
+                        )
                 dst.add_frame(frame)
             dst.save_episode()
             summary["kept_frames"] += int(len(rows))
@@ -135,9 +162,13 @@ def filter_dataset(src_root: str | Path, dst_root: str | Path, threshold_deg: fl
         (dst_root / BIOTIP_META).write_text((src_root / BIOTIP_META).read_text())
     if new_log:
         (dst_root / EPISODES_META).write_text("".join(json.dumps(e) + "\n" for e in new_log))
-    write_card(dst_root, repo_id=dst.repo_id, episodes=new_log or None,
-               notes=f"Filtered with the DexTac sample filter: frames whose largest joint change "
-                     f"|action - state| is below {threshold_deg} deg were dropped "
-                     f"({summary['kept_frames']} of {summary['src_frames']} frames kept). Timestamps are re-indexed "
-                     f"at {src.fps} Hz, so they no longer equal the recording time.")
+    write_card(
+        dst_root,
+        repo_id=dst.repo_id,
+        episodes=new_log or None,
+        notes=f"Filtered with the DexTac sample filter: frames whose largest joint change "
+        f"|action - state| is below {threshold_deg} deg were dropped "
+        f"({summary['kept_frames']} of {summary['src_frames']} frames kept). Timestamps are re-indexed "
+        f"at {src.fps} Hz, so they no longer equal the recording time.",
+    )
     return summary

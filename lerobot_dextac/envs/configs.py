@@ -136,7 +136,8 @@ class DextacSyringeEnvConfig(EnvConfig):
         if self.start not in START_MODES:
             raise ValueError(f"unknown start {self.start!r}; allowed: {list(START_MODES)}")
         if self.cop_force_direction not in FORCE_DIRECTIONS:
-            raise ValueError(f"unknown cop_force_direction {self.cop_force_direction!r}; allowed: {list(FORCE_DIRECTIONS)}")
+            raise ValueError(
+                f"unknown cop_force_direction {self.cop_force_direction!r}; allowed: {list(FORCE_DIRECTIONS)}")
         self.servo.validate()
         self.tracking.validate()
         self.pose_range.validate()
@@ -150,8 +151,10 @@ class DextacSyringeEnvConfig(EnvConfig):
         if self.render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array', got {self.render_mode!r}")
         # Env features keyed as the env emits them, mapped to the dataset keys (as LeRobot's aloha env).
-        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_KEYS),)),
-                         "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(STATE_KEYS),))}
+        self.features = {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_KEYS),)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(len(STATE_KEYS),)),
+        }
         self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE}
         for cam in CAMERAS:
             self.features[f"pixels/{cam}"] = PolicyFeature(type=FeatureType.VISUAL, shape=(*self.camera_hw(cam), 3))
@@ -224,8 +227,11 @@ class DextacSyringeEnvConfig(EnvConfig):
             raise ValueError(f"n_envs must be >= 1, got {n_envs}")
         outcome_dir = resolve_outcome_dir(self.outcome_dir)
         if outcome_dir is None:
-            logger.warning("dextac_syringe: no outcome_dir (set --env.outcome_dir or $%s): partial/failure "
-                           "outcomes will only be in info, not on disk for lerobot-dextac-report", OUTCOME_DIR_ENV)
+            logger.warning(
+                "dextac_syringe: no outcome_dir (set --env.outcome_dir or $%s): partial/failure "
+                "outcomes will only be in info, not on disk for lerobot-dextac-report",
+                OUTCOME_DIR_ENV,
+            )
         else:
             logger.info("dextac_syringe: writing per-episode outcomes to %s", outcome_dir)
         out: dict[str, dict[int, gym.vector.VectorEnv]] = {}

@@ -105,14 +105,19 @@ class DextacSyringeEnv(gym.Env):
             "fingers and press the plunger fully with the thumb"
         )
         cams = OrderedDict(
-            (cam, spaces.Box(0, 255, (*(self.fixed_camera_hw if cam == FIXED_CAMERA else self.tactile_hw), 3), np.uint8))
+            (
+                cam,
+                spaces.Box(0, 255, (*(self.fixed_camera_hw if cam == FIXED_CAMERA else self.tactile_hw), 3), np.uint8),
+            )
             for cam in CAMERAS
         )
         # OrderedDict keeps the dataset's key order (a plain dict would be sorted by gymnasium).
-        self.observation_space = spaces.Dict(OrderedDict(
-            pixels=spaces.Dict(cams),
-            agent_pos=spaces.Box(-np.inf, np.inf, (STATE_DIM,), np.float32),
-        ))
+        self.observation_space = spaces.Dict(
+            OrderedDict(
+                pixels=spaces.Dict(cams),
+                agent_pos=spaces.Box(-np.inf, np.inf, (STATE_DIM,), np.float32),
+            )
+        )
         # Unbounded on purpose: the controller clips joint targets to the limits and F_d to [0, max].
         self.action_space = spaces.Box(-np.inf, np.inf, (ACTION_DIM,), np.float32)
         self.sim = None
@@ -210,9 +215,16 @@ class DextacSyringeEnv(gym.Env):
         from lerobot_dextac.controller.tactile_controller import TactileController
         from lerobot_dextac.sim.world import DextacSim, SimConfig
 
-        cfg = SimConfig(syringe_ml=self.syringe_ml, seed=seed, start=self.start, mode="deployment",
-                        fixed_camera_hw=self.fixed_camera_hw, tactile_hw=self.tactile_hw, render_images=True,
-                        max_episode_s=self._max_episode_steps / FPS)
+        cfg = SimConfig(
+            syringe_ml=self.syringe_ml,
+            seed=seed,
+            start=self.start,
+            mode="deployment",
+            fixed_camera_hw=self.fixed_camera_hw,
+            tactile_hw=self.tactile_hw,
+            render_images=True,
+            max_episode_s=self._max_episode_steps / FPS,
+        )
         if self.servo is not None:
             cfg.servo = self.servo
         if self.tracking is not None:
@@ -235,17 +247,20 @@ class DextacSyringeEnv(gym.Env):
         self._cop_err_sum = np.zeros(len(FINGERS))
         self._cop_err_n = np.zeros(len(FINGERS))
         self._fallback_steps = 0
-        self._thumb_trace: dict[str, list] = {k: [] for k in ("force_error_n", "cop_error_mm", "in_contact",
-                                                               "x_p_mm", "x_r_mm")}
+        self._thumb_trace: dict[str, list] = {
+            k: [] for k in ("force_error_n", "cop_error_mm", "in_contact", "x_p_mm", "x_r_mm")
+        }
 
     def _observe(self) -> dict:
         state = self.sim.read_state(images=True)
         tips = state.fingertips
-        agent_pos = np.concatenate([
-            state.joints_rad,
-            [tips[f].force_n for f in FINGERS],
-            np.concatenate([tips[f].cop_mm for f in FINGERS]),
-        ]).astype(np.float32)
+        agent_pos = np.concatenate(
+            [
+                state.joints_rad,
+                [tips[f].force_n for f in FINGERS],
+                np.concatenate([tips[f].cop_mm for f in FINGERS]),
+            ]
+        ).astype(np.float32)
         self._tips = (np.array([tips[f].force_n for f in FINGERS]), np.stack([tips[f].cop_mm for f in FINGERS]))
         pixels = OrderedDict([(FIXED_CAMERA, state.fixed_rgb)])
         for cam, (f, side) in zip(TACTILE_CAMERAS, [(f, s) for f in FINGERS for s in ("left", "right")], strict=True):
@@ -261,7 +276,9 @@ class DextacSyringeEnv(gym.Env):
             "plunger_fraction": float(self.sim.monitor.max_plunger_m / self.sim.spec.stroke_m),
             # Per finger (thumb, index, middle), this step: |F_d - F_t| N and |C_d - C_t| mm (NaN: no reading).
             "force_error_n": nan3 if step is None else np.abs(np.asarray(step.force_error, dtype=np.float64)),
-            "cop_error_mm": nan3 if step is None else np.linalg.norm(np.asarray(step.cop_error, dtype=np.float64), axis=1),
+            "cop_error_mm": nan3
+            if step is None
+            else np.linalg.norm(np.asarray(step.cop_error, dtype=np.float64), axis=1),
             "fallback": "" if step is None else "; ".join(f"{f}: {r}" for f, r in step.fallback.items()),
             "seed": int(self.seed_used),
             "syringe_ml": self.syringe_ml,

@@ -107,7 +107,9 @@ class Stage:
             if rc != 0:
                 failed.append(f"exit {rc}: {' '.join(cmd)} (log: {log})")
         if failed:
-            raise StageError(f"stage {self.name}: {len(failed)} of {len(cmds)} commands failed:\n  " + "\n  ".join(failed))
+            raise StageError(
+                f"stage {self.name}: {len(failed)} of {len(cmds)} commands failed:\n  " + "\n  ".join(failed)
+            )
 
 
 def read_record(stage_dir: Path) -> dict | None:
@@ -144,7 +146,8 @@ class Runner:
         if rec.get("config_hash") != stage.hash:
             raise StageError(
                 f"stage {stage.name}: {d} was made with another configuration (hash {rec.get('config_hash')}, "
-                f"now {stage.hash}); use a new --out, or delete {d} (and the stages after it) to redo it")
+                f"now {stage.hash}); use a new --out, or delete {d} (and the stages after it) to redo it"
+            )
         problem = stage.check(d)
         if problem:
             self.log(f"[{stage.name}] finished before, but its outputs are bad ({problem}): redoing it")
@@ -176,8 +179,10 @@ class Runner:
                 self.log(f"{head} reused (configuration {stage.hash} matches)")
                 records[stage.name] = read_record(d)
                 continue
-            self.log(f"{head} running (this stage ~{self._scale(stage) * stage.cost_s / 60:.1f} min, "
-                     f"ETA {self._eta_s(left) / 60:.1f} min for all that is left)")
+            self.log(
+                f"{head} running (this stage ~{self._scale(stage) * stage.cost_s / 60:.1f} min, "
+                f"ETA {self._eta_s(left) / 60:.1f} min for all that is left)"
+            )
             if d.exists() and not self._continues(stage, d):
                 shutil.rmtree(d)  # never finished or bad outputs: start clean
             d.mkdir(parents=True, exist_ok=True)
@@ -195,9 +200,18 @@ class Runner:
             if problem:
                 raise StageError(f"stage {stage.name} ran but its outputs are bad: {problem}")
             wall = time.perf_counter() - t0
-            rec = {"stage": stage.name, "status": "done", "config_hash": stage.hash, "config": stage.config,
-                   "commands": stage.commands, "seeds": stage.seeds, "versions": versions(),
-                   "started": started, "wall_s": round(wall, 1), "argv": sys.argv}
+            rec = {
+                "stage": stage.name,
+                "status": "done",
+                "config_hash": stage.hash,
+                "config": stage.config,
+                "commands": stage.commands,
+                "seeds": stage.seeds,
+                "versions": versions(),
+                "started": started,
+                "wall_s": round(wall, 1),
+                "argv": sys.argv,
+            }
             tmp = d / (STAGE_FILE + ".tmp")
             tmp.write_text(json.dumps(rec, indent=1, default=str))
             tmp.replace(d / STAGE_FILE)  # atomic: a killed run leaves no "done" record

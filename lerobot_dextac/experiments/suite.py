@@ -89,7 +89,9 @@ def _bin(name: str) -> str:
     """A console script of this environment (the one running this code)."""
     path = Path(sys.executable).parent / name
     if not path.exists():
-        raise FileNotFoundError(f"{name} not found beside {sys.executable}: install lerobot_robot_dextac (make install)")
+        raise FileNotFoundError(
+            f"{name} not found beside {sys.executable}: install lerobot_robot_dextac (make install)"
+        )
     return str(path)
 
 
@@ -117,8 +119,11 @@ def eval_seeds(size_ml: int, n: int) -> list[int]:
 
 
 def eval_sizes(suite: str) -> list[int]:
-    return {"ablation": list(TRAIN_SIZES_ML), "zero_shot": [ZERO_SHOT_SIZE_ML],
-            "all": [*TRAIN_SIZES_ML, ZERO_SHOT_SIZE_ML]}[suite]
+    return {
+        "ablation": list(TRAIN_SIZES_ML),
+        "zero_shot": [ZERO_SHOT_SIZE_ML],
+        "all": [*TRAIN_SIZES_ML, ZERO_SHOT_SIZE_ML],
+    }[suite]
 
 
 def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> list[Stage]:
@@ -146,21 +151,35 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
 
         def run_demos(d: Path, st: Stage, size=size, seeds=seeds):
             h, w = scale.image_hw
-            cmd = [_bin("lerobot-dextac-demos"), f"--sizes=[{size}]", f"--dataset.num_episodes={len(seeds)}",
-                   f"--dataset.root={d / f'dextac_{size}ml'}", f"--seed={seeds[0]}", f"--image_hw=[{h},{w}]",
-                   f"--workers={workers}"]
+            cmd = [
+                _bin("lerobot-dextac-demos"),
+                f"--sizes=[{size}]",
+                f"--dataset.num_episodes={len(seeds)}",
+                f"--dataset.root={d / f'dextac_{size}ml'}",
+                f"--seed={seeds[0]}",
+                f"--image_hw=[{h},{w}]",
+                f"--workers={workers}",
+            ]
             if scale.demo_max_frames is not None:
                 cmd += [f"--max_frames={scale.demo_max_frames}"]
             st.sh(cmd, d / "log.txt")
 
-        def check_demos(d: Path, size=size, n=len(seeds)):
+        n_seeds = len(seeds)
+
+        def check_demos(d: Path, size=size, n=n_seeds):
             info = _info(d / f"dextac_{size}ml")
             if info is None:
                 return "no dataset"
             return "" if info.get("total_episodes") == n else f"{info.get('total_episodes')} episodes, {n} wanted"
 
-        st = Stage(f"demos_{size}ml", cfg, run_demos, check_demos, seeds=seeds,
-                   cost_s=len(seeds) * (8.0 if scale.demo_max_frames else 30.0) + 10.0)
+        st = Stage(
+            f"demos_{size}ml",
+            cfg,
+            run_demos,
+            check_demos,
+            seeds=seeds,
+            cost_s=len(seeds) * (8.0 if scale.demo_max_frames else 30.0) + 10.0,
+        )
         demo_stages.append(st)
     stages += demo_stages
 
@@ -175,8 +194,13 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
         # concatenate_data=False: LeRobot 0.6.1 packs parquet shards with pandas.concat, which fails on our
         # (415, 3) marker arrays ("PandasArrayExtensionDtype has no attribute 'v'"); one parquet per source
         # file is the same dataset. Upstream fix: concatenate with pyarrow (pa.concat_tables) instead.
-        aggregate_datasets([f"local/dextac_{s}ml" for s in TRAIN_SIZES_ML], "local/dextac_merged",
-                           roots=roots, aggr_root=d / "merged", concatenate_data=False)
+        aggregate_datasets(
+            [f"local/dextac_{s}ml" for s in TRAIN_SIZES_ML],
+            "local/dextac_merged",
+            roots=roots,
+            aggr_root=d / "merged",
+            concatenate_data=False,
+        )
         summary = filter_dataset(d / "merged", d / "train", 0.5, "local/dextac_merged", TRAIN_REPO_ID)
         shutil.rmtree(d / "merged")  # the filtered copy is what trains; the sources stay in demos_*
         (d / "filter_summary.json").write_text(json.dumps(summary, indent=1, default=str))
@@ -195,8 +219,7 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
     # 3. Two networks on the same data.
     train_stages = {}
     for network, yaml in NETWORK_CONFIGS.items():
-        cfg = {**common, "input": dataset.hash, "config_file": yaml,
-               "config_text": (_config_dir() / yaml).read_text()}
+        cfg = {**common, "input": dataset.hash, "config_file": yaml, "config_text": (_config_dir() / yaml).read_text()}
 
         def run_train(d: Path, st: Stage, yaml=yaml):
             last = d / "train" / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
@@ -205,12 +228,21 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
             else:
                 if (d / "train").exists():
                     shutil.rmtree(d / "train")  # stopped before its first checkpoint: lerobot-train starts anew
-                cmd = [_bin("lerobot-train"), f"--config_path={_config_dir() / yaml}",
-                       f"--dataset.repo_id={TRAIN_REPO_ID}", f"--dataset.root={out / 'dataset' / 'train'}",
-                       f"--output_dir={d / 'train'}", f"--steps={scale.train_steps}", f"--batch_size={scale.batch_size}",
-                       f"--save_freq={scale.save_freq}", f"--log_freq={max(1, min(50, scale.train_steps))}",
-                       f"--policy.image_hw=[{scale.image_hw[0]},{scale.image_hw[1]}]", "--num_workers=0",
-                       "--wandb.enable=false", "--seed=1000"]
+                cmd = [
+                    _bin("lerobot-train"),
+                    f"--config_path={_config_dir() / yaml}",
+                    f"--dataset.repo_id={TRAIN_REPO_ID}",
+                    f"--dataset.root={out / 'dataset' / 'train'}",
+                    f"--output_dir={d / 'train'}",
+                    f"--steps={scale.train_steps}",
+                    f"--batch_size={scale.batch_size}",
+                    f"--save_freq={scale.save_freq}",
+                    f"--log_freq={max(1, min(50, scale.train_steps))}",
+                    f"--policy.image_hw=[{scale.image_hw[0]},{scale.image_hw[1]}]",
+                    "--num_workers=0",
+                    "--wandb.enable=false",
+                    "--seed=1000",
+                ]
             st.sh(cmd, d / "log.txt")
 
         def check_train(d: Path):
@@ -218,8 +250,15 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
             missing = [n for n in ("config.json", "model.safetensors") if not (final / n).is_file()]
             return f"final checkpoint {final.parent.name} lacks {missing}" if missing else ""
 
-        st = Stage(f"train_{network}", cfg, run_train, check_train, seeds=[1000], resumable=True,
-                   cost_s=30.0 + scale.train_steps * scale.batch_size * 0.17)
+        st = Stage(
+            f"train_{network}",
+            cfg,
+            run_train,
+            check_train,
+            seeds=[1000],
+            resumable=True,
+            cost_s=30.0 + scale.train_steps * scale.batch_size * 0.17,
+        )
         train_stages[network] = st
         stages.append(st)
 
@@ -234,25 +273,41 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
                 from lerobot_dextac.envs.eval_merge import merge_eval_outputs
                 from lerobot_dextac.seed_ranges import split_seeds
 
-                ckpt = out / f"train_{network}" / "train" / "checkpoints" / f"{scale.train_steps:06d}" / "pretrained_model"
-                base = [_bin("lerobot-eval"), f"--policy.path={ckpt}", "--policy.device=cpu",
-                        f"--policy.compile_inference={str(scale.compile_inference).lower()}",
-                        "--env.type=dextac_syringe", f"--env.syringe_ml={size}", f"--env.controller={policy.controller}",
-                        f"--env.observation_height={scale.image_hw[0]}", f"--env.observation_width={scale.image_hw[1]}",
-                        f"--env.tactile_height={scale.image_hw[0]}", f"--env.tactile_width={scale.image_hw[1]}",
-                        f"--env.episode_length_s={scale.episode_length_s}"]
+                ckpt = (
+                    out / f"train_{network}" / "train" / "checkpoints" / f"{scale.train_steps:06d}" / "pretrained_model"
+                )
+                base = [
+                    _bin("lerobot-eval"),
+                    f"--policy.path={ckpt}",
+                    "--policy.device=cpu",
+                    f"--policy.compile_inference={str(scale.compile_inference).lower()}",
+                    "--env.type=dextac_syringe",
+                    f"--env.syringe_ml={size}",
+                    f"--env.controller={policy.controller}",
+                    f"--env.observation_height={scale.image_hw[0]}",
+                    f"--env.observation_width={scale.image_hw[1]}",
+                    f"--env.tactile_height={scale.image_hw[0]}",
+                    f"--env.tactile_width={scale.image_hw[1]}",
+                    f"--env.episode_length_s={scale.episode_length_s}",
+                ]
 
                 def part(seed: int, n: int, output_dir: Path) -> list[str]:
-                    return base + [f"--eval.n_episodes={n}", f"--eval.batch_size={min(scale.eval_batch_size, n)}",
-                                   f"--seed={seed}", f"--output_dir={output_dir}"]
+                    return base + [
+                        f"--eval.n_episodes={n}",
+                        f"--eval.batch_size={min(scale.eval_batch_size, n)}",
+                        f"--seed={seed}",
+                        f"--output_dir={output_dir}",
+                    ]
 
                 ranges = split_seeds(seeds[0], len(seeds), workers)
                 if len(ranges) == 1:
                     st.sh(part(seeds[0], len(seeds), d / "eval"), d / "log.txt")
                     return
                 dirs = [d / "parts" / f"seed{s}" for s, _ in ranges]
-                st.sh_side_by_side([part(s, n, o) for (s, n), o in zip(ranges, dirs)],
-                                   [d / f"log_seed{s}.txt" for s, _ in ranges])
+                st.sh_side_by_side(
+                    [part(s, n, o) for (s, n), o in zip(ranges, dirs, strict=False)],
+                    [d / f"log_seed{s}.txt" for s, _ in ranges],
+                )
                 merge_eval_outputs(dirs, d / "eval")
                 st.commands.append(["lerobot-dextac-merge-eval", f"--output_dir={d / 'eval'}", *map(str, dirs)])
 
@@ -263,8 +318,16 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
                     return "no eval_info.json"
                 return "" if got[: len(seeds)] == seeds else f"outcome records for seeds {got}, {seeds} wanted"
 
-            stages.append(Stage(f"eval_{policy.key}_{size}ml", cfg, run_eval, check_eval, seeds=seeds,
-                                cost_s=15.0 + len(seeds) * scale.episode_length_s * 1.5))
+            stages.append(
+                Stage(
+                    f"eval_{policy.key}_{size}ml",
+                    cfg,
+                    run_eval,
+                    check_eval,
+                    seeds=seeds,
+                    cost_s=15.0 + len(seeds) * scale.episode_length_s * 1.5,
+                )
+            )
     return stages
 
 

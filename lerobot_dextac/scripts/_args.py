@@ -10,7 +10,9 @@ def add_size_seed_workers_args(p: argparse.ArgumentParser, seeds: int, first_see
     """``--sizes``, ``--seeds``, ``--first-seed``, ``--workers`` and ``--json``."""
     from lerobot_dextac.sim.syringe import SIZES_ML
 
-    p.add_argument("--sizes", type=int, nargs="+", default=list(SIZES_ML), help=f"syringe sizes in mL, of {list(SIZES_ML)}")
+    p.add_argument(
+        "--sizes", type=int, nargs="+", default=list(SIZES_ML), help=f"syringe sizes in mL, of {list(SIZES_ML)}"
+    )
     p.add_argument("--seeds", type=int, default=seeds, help="number of seeds per size")
     p.add_argument("--first-seed", type=int, default=0, help=first_seed_help)
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")

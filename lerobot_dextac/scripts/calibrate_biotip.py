@@ -27,15 +27,20 @@ def _pattern(text: str) -> tuple[int, int]:
     try:
         cols, rows = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"pattern must be COLSxROWS of inner corners, e.g. 7x5, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"pattern must be COLSxROWS of inner corners, e.g. 7x5, got {text!r}"
+        ) from None
     if cols < 3 or rows < 3:
         raise argparse.ArgumentTypeError(f"pattern needs at least 3x3 inner corners, got {text!r}")
     return cols, rows
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="lerobot-dextac-calibrate-biotip", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="lerobot-dextac-calibrate-biotip",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--sensor-id", required=True, help="name of the physical BioTip, e.g. biotip-thumb")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--left", help="left camera device (path or index); needs --right")
@@ -48,16 +53,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=640, help="camera image width per side, px (default 640)")
     p.add_argument("--height", type=int, default=480, help="camera image height, px (default 480)")
     p.add_argument("--fps", type=int, default=30)
-    p.add_argument("--min-move-px", type=float, default=25.0,
-                   help="a captured view must move the board this much from the previous one (default 25)")
+    p.add_argument(
+        "--min-move-px",
+        type=float,
+        default=25.0,
+        help="a captured view must move the board this much from the previous one (default 25)",
+    )
     p.add_argument("--timeout-s", type=float, default=300.0, help="give up capturing after this long")
-    p.add_argument("--camera-z-mm", type=float, default=-8.0,
-                   help="design height of the optical centres on the dome axis, mm below the sphere centre")
-    p.add_argument("--force-gain-n-per-mm", type=float, default=None,
-                   help="sensor force gain (eq. 3), N per mm; default the simulator's identified value")
-    p.add_argument("--calibration-dir", type=Path, default=None,
-                   help="LeRobot calibration dir of the robot (default $HF_LEROBOT_CALIBRATION/robots/gex_dextac)")
-    p.add_argument("--out", type=Path, default=None, help="output file (default <calibration-dir>/biotip/<sensor-id>.json)")
+    p.add_argument(
+        "--camera-z-mm",
+        type=float,
+        default=-8.0,
+        help="design height of the optical centres on the dome axis, mm below the sphere centre",
+    )
+    p.add_argument(
+        "--force-gain-n-per-mm",
+        type=float,
+        default=None,
+        help="sensor force gain (eq. 3), N per mm; default the simulator's identified value",
+    )
+    p.add_argument(
+        "--calibration-dir",
+        type=Path,
+        default=None,
+        help="LeRobot calibration dir of the robot (default $HF_LEROBOT_CALIBRATION/robots/gex_dextac)",
+    )
+    p.add_argument(
+        "--out", type=Path, default=None, help="output file (default <calibration-dir>/biotip/<sensor-id>.json)"
+    )
     p.add_argument("--save-images", type=Path, default=None, help="also save the captured pairs here (PNG)")
     return p
 
@@ -70,7 +93,7 @@ def _load_pairs(folder: Path):
     lefts = sorted(folder.glob("left_*.png"))
     pairs = []
     for lp in lefts:
-        rp = lp.with_name("right_" + lp.name[len("left_"):])
+        rp = lp.with_name("right_" + lp.name[len("left_") :])
         if not rp.is_file():
             raise ValueError(f"{lp.name} has no partner {rp.name} in {str(folder)!r}")
         left, right = cv2.imread(str(lp)), cv2.imread(str(rp))
@@ -112,7 +135,9 @@ def _capture(args):
                 left, right = cams["left"].async_read(timeout_ms=1000), cams["right"].async_read(timeout_ms=1000)
             found = []
             for img in (left, right):
-                ok, corners = cv2.findChessboardCorners(cv2.cvtColor(img, cv2.COLOR_RGB2GRAY), args.pattern, flags=flags)
+                ok, corners = cv2.findChessboardCorners(
+                    cv2.cvtColor(img, cv2.COLOR_RGB2GRAY), args.pattern, flags=flags
+                )
                 found.append(corners if ok else None)
             if found[0] is None or found[1] is None:
                 continue

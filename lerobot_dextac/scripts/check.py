@@ -49,7 +49,9 @@ SWEEPS: dict[str, Sweep] = {
     "rest_friction": Sweep("sim", "thumb_rest_friction", 0.2, 1.5, "", "silicone gel on the thumb rest (PP)"),
     "offset_lateral_mm": Sweep("offset", "lateral", -10.0, 10.0, "mm", "replay pose moved across the flange"),
     "offset_normal_mm": Sweep("offset", "normal", -10.0, 10.0, "mm", "replay pose moved off the hand's plane"),
-    "servo_kp_scale": Sweep("servo_kp", "servo_kp_scale", 0.5, 1.5, "x", "servo stiffness (the controller's K follows)"),
+    "servo_kp_scale": Sweep(
+        "servo_kp", "servo_kp_scale", 0.5, 1.5, "x", "servo stiffness (the controller's K follows)"
+    ),
     "goal_current_ma": Sweep("servo", "goal_current_ma", 50.0, 800.0, "mA", "XL330 goal current: the torque ceiling"),
     "controller_k_scale": Sweep("controller", "joint_kp_scale", 0.5, 1.5, "x", "controller's K against the servo's"),
     "axis_tilt_deg": Sweep("sim", "axis_tilt_deg", 10.0, 40.0, "deg", "syringe axis below the fingers"),
@@ -72,12 +74,14 @@ def parse_sweep(text: str) -> tuple[str, list[float]]:
         raise ValueError(f"--sweep {name}=...: values must be numbers separated by commas, got {values!r}") from None
     if not vals:
         raise ValueError(f"--sweep {name} needs values: {name}=V1,V2,... in [{sweep.lo}, {sweep.hi}] {sweep.unit}")
-    bad = [v for v in vals if not (np.isfinite(v) and sweep.lo <= v <= sweep.hi)
-           or (name in INTEGER_SWEEPS and v != int(v))]
+    bad = [
+        v
+        for v in vals
+        if not (np.isfinite(v) and sweep.lo <= v <= sweep.hi) or (name in INTEGER_SWEEPS and v != int(v))
+    ]
     if bad:
         kind = "integers in" if name in INTEGER_SWEEPS else "its physical range"
-        raise ValueError(f"--sweep {name}: {bad} outside {kind} [{sweep.lo}, {sweep.hi}] {sweep.unit} "
-                         f"({sweep.why})")
+        raise ValueError(f"--sweep {name}: {bad} outside {kind} [{sweep.lo}, {sweep.hi}] {sweep.unit} ({sweep.why})")
     return name, vals
 
 
@@ -109,14 +113,20 @@ def replay_config(size_ml: int, seed: int, sim_overrides: dict, offset: tuple[st
     cfg = SimConfig(syringe_ml=size_ml, seed=seed, render_images=False, **sim_overrides)
     if offset is not None and offset[1] != 0.0:
         column = {"lateral": 0, "normal": 1}[offset[0]]
-        rotation = sample_pose(syringe_spec(size_ml), seed, axis_tilt_rad=np.radians(cfg.axis_tilt_deg),
-                               pose_range=cfg.pose_range).rotation
+        rotation = sample_pose(
+            syringe_spec(size_ml), seed, axis_tilt_rad=np.radians(cfg.axis_tilt_deg), pose_range=cfg.pose_range
+        ).rotation
         cfg.extra_syringe_offset_m = tuple(float(v) for v in offset[1] * rotation[:, column])
     return cfg
 
 
-def check_one(size_ml: int, seed: int, sim_overrides: dict | None = None, controller_overrides: dict | None = None,
-              offset: tuple[str, float] | None = None) -> dict:
+def check_one(
+    size_ml: int,
+    seed: int,
+    sim_overrides: dict | None = None,
+    controller_overrides: dict | None = None,
+    offset: tuple[str, float] | None = None,
+) -> dict:
     """Rows (a)-(e) of one size and seed: each row's outcome record."""
     from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
     from lerobot_dextac.sim.episodes import replay_episode, run_teacher_episode
@@ -127,8 +137,12 @@ def check_one(size_ml: int, seed: int, sim_overrides: dict | None = None, contro
     demo = run_teacher_episode(taught)
     replay = replay_config(size_ml, seed, sim_overrides, offset)
     out = {"size_ml": size_ml, "seed": seed, "demo_seed": taught.seed, "a": demo.outcome.to_dict()}
-    for key, mode, direction in (("b", "position", "sensor_z"), ("c", "force", "sensor_z"),
-                                 ("d", "force_cop", "sensor_z"), ("e", "force_cop", "contact_normal")):
+    for key, mode, direction in (
+        ("b", "position", "sensor_z"),
+        ("c", "force", "sensor_z"),
+        ("d", "force_cop", "sensor_z"),
+        ("e", "force_cop", "contact_normal"),
+    ):
         ctrl = TactileControllerConfig(mode=mode, cop_force_direction=direction, **controller_overrides)
         out[key] = replay_episode(replay, demo.actions, mode, ctrl).outcome.to_dict()
     return out
@@ -137,8 +151,10 @@ def check_one(size_ml: int, seed: int, sim_overrides: dict | None = None, contro
 def _table(results: list[dict], sizes: list[int]) -> str:
     from lerobot_dextac.scripts.tables import fps_table, label_width
 
-    rows = [(f"({key}) {name}", {s: Counter(r[key]["outcome"] for r in results if r["size_ml"] == s) for s in sizes})
-            for key, name in MODES.items()]
+    rows = [
+        (f"({key}) {name}", {s: Counter(r[key]["outcome"] for r in results if r["size_ml"] == s) for s in sizes})
+        for key, name in MODES.items()
+    ]
     table = fps_table(rows, sizes)
     width = label_width([label for label, _ in rows], "mode")
     lines = [f"{'mean plunger fraction':<{width}}" + "".join(f"{f'{s} mL':>16}" for s in sizes)]
@@ -163,16 +179,29 @@ def run_check(sizes, seeds, sim_overrides=None, controller_overrides=None, offse
 def main(argv: list[str] | None = None) -> int:
     from lerobot_dextac.scripts._args import add_size_seed_workers_args, check_sizes
 
-    p = argparse.ArgumentParser(prog="lerobot-dextac-check", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_size_seed_workers_args(p, 20, "first seed (tune on seeds < 1000; report seeds >= 1000)",
-                               "write every episode's outcome record to this file")
-    p.add_argument("--sweep", type=str, default=None,
-                   help=f"NAME=V1,V2,...: repeat the check per value; NAME of {', '.join(SWEEPS)}")
-    p.add_argument("--ideal-sensing", action="store_true",
-                   help="BioTip readout without marker noise, lost markers or latency")
-    p.add_argument("--exact-stiffness", action="store_true",
-                   help="the controller's K from the simulated servo gain itself, not the estimate")
+    p = argparse.ArgumentParser(
+        prog="lerobot-dextac-check", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    add_size_seed_workers_args(
+        p,
+        20,
+        "first seed (tune on seeds < 1000; report seeds >= 1000)",
+        "write every episode's outcome record to this file",
+    )
+    p.add_argument(
+        "--sweep",
+        type=str,
+        default=None,
+        help=f"NAME=V1,V2,...: repeat the check per value; NAME of {', '.join(SWEEPS)}",
+    )
+    p.add_argument(
+        "--ideal-sensing", action="store_true", help="BioTip readout without marker noise, lost markers or latency"
+    )
+    p.add_argument(
+        "--exact-stiffness",
+        action="store_true",
+        help="the controller's K from the simulated servo gain itself, not the estimate",
+    )
     args = p.parse_args(argv)
     check_sizes(p, args.sizes)
     if not 1 <= args.seeds <= 10_000:
@@ -208,8 +237,15 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print(f"seeds {seeds[0]}-{seeds[-1]}, {physics}")
         print(_table(results, args.sizes))
-        report.append({"sweep": None if sweep is None else sweep[0], "value": value, "ideal_sensing": args.ideal_sensing,
-                       "exact_stiffness": args.exact_stiffness, "episodes": results})
+        report.append(
+            {
+                "sweep": None if sweep is None else sweep[0],
+                "value": value,
+                "ideal_sensing": args.ideal_sensing,
+                "exact_stiffness": args.exact_stiffness,
+                "episodes": results,
+            }
+        )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"seeds": seeds, "runs": report}, fh, indent=1)

@@ -184,15 +184,25 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
                 dataset = LeRobotDataset.resume(repo_id, root=root, image_writer_threads=image_writer_threads,
                                                 **writer)
                 frames_total += n
-                entry = {"episode_index": first + k, "syringe_ml": size_ml, "seed": backend.seed, "start": start,
-                         "frames": n, **{key: outcome[key] for key in ("outcome", "reason", "plunger_fraction", "physics_version",
-                                                                       "barrel_slip_mm")}}
+                entry = {
+                    "episode_index": first + k,
+                    "syringe_ml": size_ml,
+                    "seed": backend.seed,
+                    "start": start,
+                    "frames": n,
+                    **{
+                        key: outcome[key]
+                        for key in ("outcome", "reason", "plunger_fraction", "physics_version", "barrel_slip_mm")
+                    },
+                }
                 log.append(entry)
                 with open(root / EPISODES_META, "a") as fh:
                     fh.write(json.dumps(entry) + "\n")
             if verbose:
-                tqdm.write(f"{size_ml} mL episode {first + k}: seed {backend.seed}, {n} frames, {outcome['outcome']} "
-                           f"({time.perf_counter() - t0:.1f} s)")
+                tqdm.write(
+                    f"{size_ml} mL episode {first + k}: seed {backend.seed}, {n} frames, {outcome['outcome']} "
+                    f"({time.perf_counter() - t0:.1f} s)"
+                )
     except BaseException:
         # Keep every saved episode: drop only the unfinished one, then finalize below.
         if dataset.has_pending_frames():
@@ -204,9 +214,16 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
         teleop.disconnect()
     elapsed = time.perf_counter() - t0
     write_card(root, repo_id=repo_id, episodes=log)
-    return {"size_ml": size_ml, "root": str(root), "repo_id": repo_id, "episodes": episodes, "frames": frames_total,
-            "seconds": round(elapsed, 2), "episodes_per_s": round(episodes / max(elapsed, 1e-9), 3),
-            "outcomes": {o: sum(e["outcome"] == o for e in log[-episodes:]) for o in ("success", "partial", "failure")}}
+    return {
+        "size_ml": size_ml,
+        "root": str(root),
+        "repo_id": repo_id,
+        "episodes": episodes,
+        "frames": frames_total,
+        "seconds": round(elapsed, 2),
+        "episodes_per_s": round(episodes / max(elapsed, 1e-9), 3),
+        "outcomes": {o: sum(e["outcome"] == o for e in log[-episodes:]) for o in ("success", "partial", "failure")},
+    }
 
 
 def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dict:
@@ -223,8 +240,9 @@ def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dic
     repo_id, root, task = cfg.target(size_ml)
     episodes = cfg.dataset.num_episodes
     if root.exists() and any(root.iterdir()):
-        raise FileExistsError(f"dataset root {str(root)!r} is not empty; --workers writes a new dataset "
-                              "(--resume appends in one process)")
+        raise FileExistsError(
+            f"dataset root {str(root)!r} is not empty; --workers writes a new dataset (--resume appends in one process)"
+        )
     parts_dir = root.parent / f".{root.name}.parts"
     if parts_dir.exists():
         raise FileExistsError(f"{parts_dir} holds the parts of an earlier parallel run: merge or remove it first")
@@ -234,9 +252,15 @@ def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dic
     for i, (first, n) in enumerate(split_seeds(cfg.seed, episodes, workers)):
         part = parts_dir / f"part{i}"
         part_cfg = dataclasses.replace(
-            cfg, sizes=[size_ml], seed=first, workers=1, resume=False,
-            dataset=dataclasses.replace(cfg.dataset, repo_id=repo_id, root=str(part), num_episodes=n,
-                                        single_task=task, push_to_hub=False))  # the merged dataset is pushed
+            cfg,
+            sizes=[size_ml],
+            seed=first,
+            workers=1,
+            resume=False,
+            dataset=dataclasses.replace(
+                cfg.dataset, repo_id=repo_id, root=str(part), num_episodes=n, single_task=task, push_to_hub=False
+            ),
+        )  # the merged dataset is pushed
         cfg_path = parts_dir / f"part{i}.yaml"
         with open(cfg_path, "w") as fh:
             draccus.dump(part_cfg, fh)
@@ -251,12 +275,13 @@ def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dic
         logger.error("stopped: the parts recorded so far are complete datasets in %s", parts_dir)
         raise
     if any(codes):
-        raise RuntimeError(f"a demos process failed (exit codes {codes}); its part is in {parts_dir} "
-                           "(each part loads as it is or after lerobot-dextac-repair)")
+        raise RuntimeError(
+            f"a demos process failed (exit codes {codes}); its part is in {parts_dir} "
+            "(each part loads as it is or after lerobot-dextac-repair)"
+        )
     # concatenate_data=False: LeRobot 0.6.1 packs parquet shards with pandas.concat, which fails on the
     # (415, 3) marker arrays; one parquet per source file is the same dataset.
-    aggregate_datasets([repo_id] * len(part_roots), repo_id, roots=part_roots, aggr_root=root,
-                       concatenate_data=False)
+    aggregate_datasets([repo_id] * len(part_roots), repo_id, roots=part_roots, aggr_root=root, concatenate_data=False)
     log, offset = [], 0
     for part in part_roots:
         entries = read_episode_log(part)
@@ -270,16 +295,24 @@ def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dic
     write_card(root, repo_id=repo_id, episodes=log)
     shutil.rmtree(parts_dir)
     elapsed = time.perf_counter() - t0
-    return {"size_ml": size_ml, "root": str(root), "repo_id": repo_id, "episodes": episodes,
-            "frames": sum(e["frames"] for e in log), "workers": len(procs), "seconds": round(elapsed, 2),
-            "episodes_per_s": round(episodes / max(elapsed, 1e-9), 3),
-            "outcomes": {o: sum(e["outcome"] == o for e in log) for o in ("success", "partial", "failure")}}
+    return {
+        "size_ml": size_ml,
+        "root": str(root),
+        "repo_id": repo_id,
+        "episodes": episodes,
+        "frames": sum(e["frames"] for e in log),
+        "workers": len(procs),
+        "seconds": round(elapsed, 2),
+        "episodes_per_s": round(episodes / max(elapsed, 1e-9), 3),
+        "outcomes": {o: sum(e["outcome"] == o for e in log) for o in ("success", "partial", "failure")},
+    }
 
 
 @dataclass
 class DemosVideoEncoderConfig(RGBEncoderConfig):
     """LeRobot's AV1 encoder settings with a keyframe every 10 frames (LeRobot's default GOP is 2): 0.13x the
-    bytes of PNG (0.097x of PNG with the former float32 clouds) with the marker dots kept (``lerobot-dextac-bench --storage``, docs/recording.md). A class
+    bytes of PNG (0.097x of PNG with the former float32 clouds) with the marker dots kept
+    (``lerobot-dextac-bench --storage``, docs/recording.md). A class
     default, not a default_factory: draccus rebuilds a nested config from its class when one key is set."""
 
     g: int | None = 10
@@ -343,8 +376,9 @@ class DemosConfig:
             for name in ("repo_id", "root"):
                 value = getattr(d, name)
                 if value is not None and "{size}" not in str(value):
-                    raise ValueError(f"--dataset.{name} must contain {{size}} when several --sizes are given, "
-                                     f"got {value!r}")
+                    raise ValueError(
+                        f"--dataset.{name} must contain {{size}} when several --sizes are given, got {value!r}"
+                    )
 
     def target(self, size: int) -> tuple[str, Path, str]:
         """(repo_id, root, task) of one size."""
@@ -399,11 +433,25 @@ def main(argv: list[str] | None = None) -> int:
         if cfg.workers > 1 and d.num_episodes > 1:
             summaries.append(record_size_in_parallel(cfg, size, min(cfg.workers, d.num_episodes)))
         else:
-            summaries.append(record_size(size, d.num_episodes, root, repo_id, resume=cfg.resume, verbose=True,
-                                         start=cfg.start, image_hw=tuple(cfg.image_hw), seed=cfg.seed,
-                                         use_videos=d.video, max_frames=cfg.max_frames_per_demo(),
-                                         rgb_encoder=d.rgb_encoder, task=task,
-                                         streaming_encoding=d.streaming_encoding, encoder_threads=d.encoder_threads))
+            summaries.append(
+                record_size(
+                    size,
+                    d.num_episodes,
+                    root,
+                    repo_id,
+                    resume=cfg.resume,
+                    verbose=True,
+                    start=cfg.start,
+                    image_hw=tuple(cfg.image_hw),
+                    seed=cfg.seed,
+                    use_videos=d.video,
+                    max_frames=cfg.max_frames_per_demo(),
+                    rgb_encoder=d.rgb_encoder,
+                    task=task,
+                    streaming_encoding=d.streaming_encoding,
+                    encoder_threads=d.encoder_threads,
+                )
+            )
         if d.push_to_hub:
             from lerobot_dextac.datasets.card import push_dataset
 

@@ -15,7 +15,9 @@ def label_width(labels, header: str = "") -> int:
     return max(LABEL_WIDTH, *(len(text) + 2 for text in (header, *labels)))
 
 
-def fps_table(rows: Sequence[tuple[str, Mapping[int, Counter]]], sizes: Sequence[int], label_header: str = "mode") -> str:
+def fps_table(
+    rows: Sequence[tuple[str, Mapping[int, Counter]]], sizes: Sequence[int], label_header: str = "mode"
+) -> str:
     """``rows``: (label, {size_ml: Counter of outcome -> count}); ``sizes``: the columns, mL."""
     width = label_width([label for label, _ in rows], label_header)
     lines = [f"{label_header:<{width}}" + "".join(f"{f'{s} mL F/P/S':>16}" for s in sizes) + f"{'success %':>12}"]

@@ -52,7 +52,9 @@ def log_episode(root: str | Path, episode: int, repo_id: str = "local/dextac", s
 
     meta = LeRobotDatasetMetadata(repo_id, root=root)  # the episode count, without loading the frames
     if not 0 <= episode < meta.total_episodes:
-        raise ValueError(f"episode {episode} not in {root} (it has {meta.total_episodes} episodes: 0..{meta.total_episodes - 1})")
+        raise ValueError(
+            f"episode {episode} not in {root} (it has {meta.total_episodes} episodes: 0..{meta.total_episodes - 1})"
+        )
     ds = LeRobotDataset(repo_id, root=root, episodes=[episode])
     out_dir = Path(tempfile.mkdtemp(prefix="dextac_viz_"))
     rrd = Path(visualize_dataset(ds, episode, mode="local", save=True, output_dir=out_dir))  # LeRobot's part
@@ -94,7 +96,9 @@ def log_episode(root: str | Path, episode: int, repo_id: str = "local/dextac", s
 def _rerun_cli() -> str:
     cli = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
     if cli is None:
-        raise SystemExit("lerobot-dextac-viz: the `rerun` viewer is not installed next to this Python (pip install rerun-sdk)")
+        raise SystemExit(
+            "lerobot-dextac-viz: the `rerun` viewer is not installed next to this Python (pip install rerun-sdk)"
+        )
     return cli
 
 
@@ -125,8 +129,11 @@ def main(argv: list[str] | None = None) -> int:
     cmd = [_rerun_cli(), out["rrd"]]
     if args.web:  # rerun's own web viewer serving the recording; Ctrl-C stops it
         cmd += ["--serve-web", "--web-viewer-port", str(args.web_port), "--port", str(args.grpc_port)]
-        print(f"web viewer: open http://HOST:{args.web_port}/?url=rerun%2Bhttp%3A%2F%2FHOST%3A{args.grpc_port}%2Fproxy "
-              f"with HOST this machine's name (ports {args.web_port} and {args.grpc_port}); Ctrl-C stops", flush=True)
+        print(
+            f"web viewer: open http://HOST:{args.web_port}/?url=rerun%2Bhttp%3A%2F%2FHOST%3A{args.grpc_port}%2Fproxy "
+            f"with HOST this machine's name (ports {args.web_port} and {args.grpc_port}); Ctrl-C stops",
+            flush=True,
+        )
     # Its own process group: `rerun` is a wrapper that starts the viewer binary, and both must stop with us.
     viewer = subprocess.Popen(cmd, start_new_session=True)
 

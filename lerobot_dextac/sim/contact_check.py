@@ -120,7 +120,8 @@ def _rig(settings: ContactSettings, friction: float, load_n: float) -> tuple[muj
     spec = mujoco.MjSpec()
     spec.option.timestep = scene_opt.timestep
     spec.option.integrator = scene_opt.integrator
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if settings.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
+    cones = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
+    spec.option.cone = cones[settings.cone]
     spec.option.impratio = settings.impratio
     spec.option.noslip_iterations = settings.noslip_iterations
     spec.option.gravity = [0.0, 0.0, 0.0]  # the load is an applied force (below)
@@ -132,8 +133,16 @@ def _rig(settings: ContactSettings, friction: float, load_n: float) -> tuple[muj
     for name, axis in (("x", [1, 0, 0]), ("y", [0, 1, 0]), ("z", [0, 0, 1])):
         body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
     condim = pad.condim if settings.condim is None else settings.condim
-    body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0], mass=load_n / 9.81, condim=condim,
-                  friction=pad.friction, priority=pad.priority, solref=pad.solref, solimp=pad.solimp)
+    body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[radius, 0, 0],
+        mass=load_n / 9.81,
+        condim=condim,
+        friction=pad.friction,
+        priority=pad.priority,
+        solref=pad.solref,
+        solimp=pad.solimp,
+    )
     model = spec.compile()
     return model, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "x")
 
@@ -143,8 +152,12 @@ def _push(model: mujoco.MjModel, data: mujoco.MjData, load_n: float, tilt_rad: f
     data.xfrc_applied[1, :3] = load_n * np.array([np.sin(tilt_rad), 0.0, -np.cos(tilt_rad)])
 
 
-def check_contact(settings: ContactSettings, friction: float | None = None, load_n: float = PAD_LOAD_N,
-                  rate_deg_s: float = TILT_RATE_DEG_S) -> ContactCheck:
+def check_contact(
+    settings: ContactSettings,
+    friction: float | None = None,
+    load_n: float = PAD_LOAD_N,
+    rate_deg_s: float = TILT_RATE_DEG_S,
+) -> ContactCheck:
     """Tilt and creep measurements of one setting (friction: the thumb rest's by default)."""
     from lerobot_dextac.sim.scene import THUMB_REST_FRICTION
 
@@ -187,8 +200,14 @@ def check_contact(settings: ContactSettings, friction: float | None = None, load
         _push(model, data, load_n, hold)
         mujoco.mj_step(model, data)
     creep = abs(data.qpos[qx] - x1) * 1e3
-    return ContactCheck(settings=settings, friction=mu, limit_deg=float(limit), onset_deg=float(onset),
-                        slid_before_limit_mm=float(slid_before), creep_mm=float(creep))
+    return ContactCheck(
+        settings=settings,
+        friction=mu,
+        limit_deg=float(limit),
+        onset_deg=float(onset),
+        slid_before_limit_mm=float(slid_before),
+        creep_mm=float(creep),
+    )
 
 
 def check_candidates(friction: float | None = None) -> list[ContactCheck]:
@@ -201,14 +220,18 @@ def check_candidates(friction: float | None = None) -> list[ContactCheck]:
 
 def markdown_table(checks: list[ContactCheck]) -> str:
     scene = scene_contact_settings()
-    rows = ["| setting | atan mu | slip onset | slid before atan mu - 0.5 | creep in 10 s at 80 % | passes |",
-            "|---|---|---|---|---|---|"]
+    rows = [
+        "| setting | atan mu | slip onset | slid before atan mu - 0.5 | creep in 10 s at 80 % | passes |",
+        "|---|---|---|---|---|---|",
+    ]
     for c in checks:
         name = c.settings.label() + (" (the scene)" if c.settings == scene else "")
         onset = f"{c.onset_deg:.2f} deg" if np.isfinite(c.onset_deg) else "none"
         before = f"{c.slid_before_limit_mm:.3f} mm" if np.isfinite(c.slid_before_limit_mm) else "slid earlier"
-        rows.append(f"| {name} | {c.limit_deg:.2f} deg | {onset} | {before} | "
-                    f"{c.creep_mm:.3f} mm | {'yes' if c.passes else 'no'} |")
+        rows.append(
+            f"| {name} | {c.limit_deg:.2f} deg | {onset} | {before} | "
+            f"{c.creep_mm:.3f} mm | {'yes' if c.passes else 'no'} |"
+        )
     return "\n".join(rows)
 
 
@@ -222,8 +245,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     checks = check_candidates(args.friction)
     print(markdown_table(checks))
-    print(f"mujoco {mujoco.__version__}; load {PAD_LOAD_N} N, tilt {TILT_RATE_DEG_S} deg/s, slip onset at "
-          f"{SLIP_ONSET_MM} mm, creep over {CREEP_TIME_S:g} s at {CREEP_LOAD_FRACTION:.0%} of the limit")
+    print(
+        f"mujoco {mujoco.__version__}; load {PAD_LOAD_N} N, tilt {TILT_RATE_DEG_S} deg/s, slip onset at "
+        f"{SLIP_ONSET_MM} mm, creep over {CREEP_TIME_S:g} s at {CREEP_LOAD_FRACTION:.0%} of the limit"
+    )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump([c.to_dict() for c in checks], fh, indent=1)
@@ -234,5 +259,13 @@ if __name__ == "__main__":
     raise SystemExit(main())
 
 
-__all__ = ["CANDIDATES", "MUJOCO_DEFAULTS", "ContactCheck", "ContactSettings", "check_candidates", "check_contact",
-           "markdown_table", "scene_contact_settings"]
+__all__ = [
+    "CANDIDATES",
+    "MUJOCO_DEFAULTS",
+    "ContactCheck",
+    "ContactSettings",
+    "check_candidates",
+    "check_contact",
+    "markdown_table",
+    "scene_contact_settings",
+]

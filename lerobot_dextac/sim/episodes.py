@@ -60,7 +60,9 @@ def apply_action(sim: DextacSim, controller, action: np.ndarray):
     return step
 
 
-def replay_episode(config: SimConfig, actions: np.ndarray, mode: str = "position", controller_config=None) -> EpisodeResult:
+def replay_episode(
+    config: SimConfig, actions: np.ndarray, mode: str = "position", controller_config=None
+) -> EpisodeResult:
     """Replay taught actions on the deployment hand. ``position``: joint targets only; ``force`` /
     ``force_cop``: through the tactile controller (eq. 9, and eq. 10 with CoP). After the last action the
     final one is held until the episode ends (15 s) or its outcome is decided."""

@@ -53,7 +53,9 @@ class MarkerTrackingSettings:
         if not (np.isfinite(self.contact_dropout) and 0.0 <= self.contact_dropout <= 0.9):
             raise ValueError(f"contact_dropout must be in [0, 0.9] (a share of markers), got {self.contact_dropout!r}")
         if not (isinstance(self.latency_frames, (int, np.integer)) and 0 <= self.latency_frames <= MAX_LATENCY_FRAMES):
-            raise ValueError(f"latency_frames must be an integer in [0, {MAX_LATENCY_FRAMES}], got {self.latency_frames!r}")
+            raise ValueError(
+                f"latency_frames must be an integer in [0, {MAX_LATENCY_FRAMES}], got {self.latency_frames!r}"
+            )
 
 
 class MarkerTracker:
@@ -83,7 +85,9 @@ class MarkerTracker:
 
     def _track(self, cloud: np.ndarray, reference: np.ndarray) -> np.ndarray:
         s = self.settings
-        out = cloud + self._rng.normal(0.0, s.position_noise_mm, cloud.shape) if s.position_noise_mm > 0 else cloud.copy()
+        out = (
+            cloud + self._rng.normal(0.0, s.position_noise_mm, cloud.shape) if s.position_noise_mm > 0 else cloud.copy()
+        )
         if s.contact_dropout > 0:
             in_contact = np.linalg.norm(cloud - reference, axis=1) > PRESS_THRESHOLD_MM
             lost = in_contact & (self._rng.random(len(cloud)) < s.contact_dropout)

@@ -124,32 +124,57 @@ class OutcomeMonitor:
         from lerobot_dextac.sim.physics_version import physics_version
 
         config = getattr(sim, "config", None)  # a stand-in world without one: no version
-        common = dict(physics_version=physics_version(config) if config is not None else "", plunger_fraction=round(frac, 4), barrel_slip_mm=round(slip_mm, 2), t_s=round(sim.t_s, 3),
-                      thumb_max_offset_mm=round(self.thumb_max_offset_m * 1000.0, 2), lost_contact=dict(self.lost),
-                      thumb_contact_offset_mm=list(self.thumb_path_mm))
+        common = dict(
+            physics_version=physics_version(config) if config is not None else "",
+            plunger_fraction=round(frac, 4),
+            barrel_slip_mm=round(slip_mm, 2),
+            t_s=round(sim.t_s, 3),
+            thumb_max_offset_mm=round(self.thumb_max_offset_m * 1000.0, 2),
+            lost_contact=dict(self.lost),
+            thumb_contact_offset_mm=list(self.thumb_path_mm),
+        )
         if self.unstable:
             return Outcome(FAILURE, self.unstable, decided_by=f"unstable at {self.unstable_t_s:.2f} s", **common)
         if self.max_slip_m > SLIP_LIMIT_M:
-            return Outcome(FAILURE, f"syringe slipped from the grasp ({slip_mm:.1f} mm)",
-                           decided_by=f"barrel slid past {SLIP_LIMIT_M * 1000:.0f} mm at {self.slip_t_s:.2f} s",
-                           **common)
+            return Outcome(
+                FAILURE,
+                f"syringe slipped from the grasp ({slip_mm:.1f} mm)",
+                decided_by=f"barrel slid past {SLIP_LIMIT_M * 1000:.0f} mm at {self.slip_t_s:.2f} s",
+                **common,
+            )
         if not self.push_started:
-            return Outcome(FAILURE, f"plunger not actuated within {sim.t_s:.1f} s",
-                           decided_by=f"time limit at {sim.t_s:.2f} s", **common)
+            return Outcome(
+                FAILURE,
+                f"plunger not actuated within {sim.t_s:.1f} s",
+                decided_by=f"time limit at {sim.t_s:.2f} s",
+                **common,
+            )
         lost = sorted((t, f) for f, t in self.lost_t_s.items() if t is not None)
         if lost:
             t, first = lost[0]
-            why = "the thumb's pad left the thumb rest (or sat on its edge)" if first == "thumb" else f"{first} lost contact"
+            why = (
+                "the thumb's pad left the thumb rest (or sat on its edge)"
+                if first == "thumb"
+                else f"{first} lost contact"
+            )
             decided = f"{why} for {LOST_CONTACT_STEPS} steps, at {t:.2f} s"
             if self.lost["thumb"]:
                 return Outcome(PARTIAL, "thumb slipped off the plunger during the push", decided_by=decided, **common)
             others = [f for f in FINGERS if self.lost[f]]
             return Outcome(PARTIAL, f"{', '.join(others)} lost contact during the push", decided_by=decided, **common)
         if frac >= FULL_FRACTION:
-            return Outcome(SUCCESS, "plunger fully depressed, all fingers in contact",
-                           decided_by=f"plunger reached its stop at {self.stop_t_s:.2f} s", **common)
-        return Outcome(PARTIAL, f"plunger depressed {100 * frac:.0f}% of its stroke",
-                       decided_by=f"time limit at {sim.t_s:.2f} s", **common)
+            return Outcome(
+                SUCCESS,
+                "plunger fully depressed, all fingers in contact",
+                decided_by=f"plunger reached its stop at {self.stop_t_s:.2f} s",
+                **common,
+            )
+        return Outcome(
+            PARTIAL,
+            f"plunger depressed {100 * frac:.0f}% of its stroke",
+            decided_by=f"time limit at {sim.t_s:.2f} s",
+            **common,
+        )
 
 
 def classify(sim: DextacSim) -> Outcome:

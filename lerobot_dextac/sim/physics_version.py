@@ -79,7 +79,7 @@ def _model_digest(model) -> str:
     return h.hexdigest()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _module_constants() -> dict:
     from lerobot_dextac import servo
     from lerobot_dextac.sim import marker_tracking, outcome, scene, syringe
@@ -92,7 +92,7 @@ def _module_constants() -> dict:
     return out
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _models() -> dict:
     from lerobot_dextac.sim.scene import build_model
     from lerobot_dextac.sim.syringe import SIZES_ML, sample_pose, syringe_spec

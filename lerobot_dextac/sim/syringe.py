@@ -60,10 +60,18 @@ class SyringeSpec:
 
 
 SYRINGES: dict[int, SyringeSpec] = {
-    20: SyringeSpec(20, 0.00955, 0.0014, 0.042, 0.031, 0.013, 0.002, 0.01095, 0.0015, 0.0035, 0.046, 0.026, 1.6, 20.0, 0.012, 0.006),
-    30: SyringeSpec(30, 0.01085, 0.0014, 0.044, 0.033, 0.014, 0.002, 0.01225, 0.0015, 0.0035, 0.047, 0.028, 1.8, 25.0, 0.015, 0.007),
-    50: SyringeSpec(50, 0.01335, 0.0014, 0.046, 0.036, 0.016, 0.002, 0.01475, 0.0015, 0.0040, 0.048, 0.030, 2.0, 30.0, 0.022, 0.009),
-    60: SyringeSpec(60, 0.01450, 0.0014, 0.048, 0.038, 0.017, 0.002, 0.01590, 0.0015, 0.0040, 0.049, 0.032, 2.2, 35.0, 0.026, 0.010),
+    20: SyringeSpec(
+        20, 0.00955, 0.0014, 0.042, 0.031, 0.013, 0.002, 0.01095, 0.0015, 0.0035, 0.046, 0.026, 1.6, 20.0, 0.012, 0.006
+    ),
+    30: SyringeSpec(
+        30, 0.01085, 0.0014, 0.044, 0.033, 0.014, 0.002, 0.01225, 0.0015, 0.0035, 0.047, 0.028, 1.8, 25.0, 0.015, 0.007
+    ),
+    50: SyringeSpec(
+        50, 0.01335, 0.0014, 0.046, 0.036, 0.016, 0.002, 0.01475, 0.0015, 0.0040, 0.048, 0.030, 2.0, 30.0, 0.022, 0.009
+    ),
+    60: SyringeSpec(
+        60, 0.01450, 0.0014, 0.048, 0.038, 0.017, 0.002, 0.01590, 0.0015, 0.0040, 0.049, 0.032, 2.2, 35.0, 0.026, 0.010
+    ),
 }
 SIZES_ML: tuple[int, ...] = tuple(SYRINGES)
 
@@ -119,9 +127,14 @@ class SyringePoseRange:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and 0.0 <= v <= MAX_POSE_RANGE_MM):
                 raise ValueError(f"pose_range.{name} must be in [0, {MAX_POSE_RANGE_MM:g}] mm, got {v!r}")
-        if not (isinstance(self.roll_deg, (int, float)) and np.isfinite(self.roll_deg)
-                and 0.0 <= self.roll_deg <= MAX_ROLL_RANGE_DEG):
-            raise ValueError(f"pose_range.roll_deg must be in [0, {MAX_ROLL_RANGE_DEG:g}] degrees, got {self.roll_deg!r}")
+        if not (
+            isinstance(self.roll_deg, (int, float))
+            and np.isfinite(self.roll_deg)
+            and 0.0 <= self.roll_deg <= MAX_ROLL_RANGE_DEG
+        ):
+            raise ValueError(
+                f"pose_range.roll_deg must be in [0, {MAX_ROLL_RANGE_DEG:g}] degrees, got {self.roll_deg!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -147,8 +160,13 @@ def _frame_from_axis(axis: np.ndarray, roll_rad: float) -> np.ndarray:
     return np.stack([x, y, z], axis=1)
 
 
-def sample_pose(spec: SyringeSpec, seed: int, extra_offset_m: np.ndarray | None = None,
-                axis_tilt_rad: float = AXIS_TILT_RAD, pose_range: SyringePoseRange | None = None) -> SyringePose:
+def sample_pose(
+    spec: SyringeSpec,
+    seed: int,
+    extra_offset_m: np.ndarray | None = None,
+    axis_tilt_rad: float = AXIS_TILT_RAD,
+    pose_range: SyringePoseRange | None = None,
+) -> SyringePose:
     """The syringe pose of episode ``seed``: nominal pose plus a seeded uniform perturbation within
     ``pose_range`` (None: the defaults). The same seed draws the same four numbers whatever the range, so a
     range only scales where each seed's syringe sits.

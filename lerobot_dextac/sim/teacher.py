@@ -60,7 +60,7 @@ class TeacherStyle:
     finger_offset_m: float = 0.0  # where index/middle close, along the flange (+ away from the axis)
 
     @classmethod
-    def draw(cls, seed: int) -> "TeacherStyle":
+    def draw(cls, seed: int) -> TeacherStyle:
         """A person's style for demonstration ``seed`` (its own random stream, not the pose's)."""
         rng = np.random.default_rng([int(seed), 0x7EAC])
         r = rng.uniform(0.0, 0.0025)  # thumb within 2.5 mm of the press centre

@@ -35,14 +35,18 @@ def run_stereo_bench(n_frames: int = 60, hw: tuple[int, int] = PAPER_IMAGE_HW, n
     try:
         rig = StereoRig.default()
         ref = dome_markers()
-        truths = [press_cloud(ref, (1.0, -0.5), 1.5 * k / n_frames, 2.5, (0.2 * k / n_frames, 0.0)) for k in range(n_frames)]
+        truths = [
+            press_cloud(ref, (1.0, -0.5), 1.5 * k / n_frames, 2.5, (0.2 * k / n_frames, 0.0)) for k in range(n_frames)
+        ]
         frames = [render_stereo(t, rig, hw) for t in truths]
-        trackers = [BioTipTracker(StereoCalibration.from_rig(rig, hw, sensor_id=f"bench-{i}")) for i in range(n_sensors)]
+        trackers = [
+            BioTipTracker(StereoCalibration.from_rig(rig, hw, sensor_id=f"bench-{i}")) for i in range(n_sensors)
+        ]
         for tr in trackers:
             tr.tare(*render_stereo(ref, rig, hw))
         per_frame_ms, per_frame_cpu_ms = [], []
         worst_mm = 0.0
-        for truth, (left, right) in zip(truths, frames):
+        for truth, (left, right) in zip(truths, frames, strict=False):
             t0, c0 = time.perf_counter(), time.process_time()
             outs = [tr.process(left, right) for tr in trackers]
             per_frame_ms.append((time.perf_counter() - t0) * 1e3 / n_sensors)

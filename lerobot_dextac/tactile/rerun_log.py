@@ -33,9 +33,18 @@ def log_fingertip(prefix: str, finger: str, cloud_mm: np.ndarray, reference_mm: 
     found = np.isfinite(cloud).all(axis=1)
     disp = np.linalg.norm(cloud[found] - np.asarray(reference_mm)[found], axis=1)
     base = f"{prefix}/{finger}" if prefix else finger
-    rr.log(f"{base}/markers", rr.Points3D(cloud[found], colors=displacement_colors(disp), radii=0.12), recording=recording)
+    rr.log(
+        f"{base}/markers", rr.Points3D(cloud[found], colors=displacement_colors(disp), radii=0.12), recording=recording
+    )
     # Dark orange: the force label takes the point's colour, and yellow was unreadable on the web viewer's
     # light background (seen in its screenshot).
-    rr.log(f"{base}/cop", rr.Points3D([[float(cop_mm[0]), float(cop_mm[1]), DOME_RADIUS_MM]], colors=[(210, 100, 0)],
-                                       radii=0.2 + 0.1 * max(float(force_n), 0.0), labels=[f"{float(force_n):.2f} N"]),
-           recording=recording)
+    rr.log(
+        f"{base}/cop",
+        rr.Points3D(
+            [[float(cop_mm[0]), float(cop_mm[1]), DOME_RADIUS_MM]],
+            colors=[(210, 100, 0)],
+            radii=0.2 + 0.1 * max(float(force_n), 0.0),
+            labels=[f"{float(force_n):.2f} N"],
+        ),
+        recording=recording,
+    )

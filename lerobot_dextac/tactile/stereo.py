@@ -171,12 +171,15 @@ class StereoCalibration:
         path = Path(path)
         if not path.is_file():
             raise StereoCalibrationError(
-                f"stereo calibration file {str(path)!r} not found; run `lerobot-dextac-calibrate-biotip` for this sensor"
+                f"stereo calibration file {str(path)!r} not found; "
+                "run `lerobot-dextac-calibrate-biotip` for this sensor"
             )
         try:
             data = json.loads(path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as err:
-            raise StereoCalibrationError(f"stereo calibration file {str(path)!r} is corrupted (not JSON: {err})") from None
+            raise StereoCalibrationError(
+                f"stereo calibration file {str(path)!r} is corrupted (not JSON: {err})"
+            ) from None
         if not isinstance(data, dict) or data.get("format") != CALIBRATION_FORMAT:
             got = data.get("format") if isinstance(data, dict) else type(data).__name__
             raise StereoCalibrationError(
@@ -195,9 +198,16 @@ class StereoCalibration:
             )
         try:
             return cls(
-                sensor_id=body["sensor_id"], image_hw=tuple(body["image_hw"]),
-                k_left=body["k_left"], d_left=body["d_left"], k_right=body["k_right"], d_right=body["d_right"],
-                r=body["r"], t=body["t_mm"], r_sensor_left=body["r_sensor_left"], t_sensor_left=body["t_sensor_left_mm"],
+                sensor_id=body["sensor_id"],
+                image_hw=tuple(body["image_hw"]),
+                k_left=body["k_left"],
+                d_left=body["d_left"],
+                k_right=body["k_right"],
+                d_right=body["d_right"],
+                r=body["r"],
+                t=body["t_mm"],
+                r_sensor_left=body["r_sensor_left"],
+                t_sensor_left=body["t_sensor_left_mm"],
                 force_gain_n_per_mm=float(body.get("force_gain_n_per_mm", FORCE_GAIN_N_PER_MM)),
                 rms_reprojection_px=float(body.get("rms_reprojection_px", float("nan"))),
                 notes=str(body.get("notes", "")),
@@ -205,7 +215,9 @@ class StereoCalibration:
         except (KeyError, TypeError, ValueError) as err:
             if isinstance(err, StereoCalibrationError):
                 raise StereoCalibrationError(f"{err} (file {str(path)!r})") from None
-            raise StereoCalibrationError(f"stereo calibration file {str(path)!r} is incomplete or malformed: {err!r}") from None
+            raise StereoCalibrationError(
+                f"stereo calibration file {str(path)!r} is incomplete or malformed: {err!r}"
+            ) from None
 
 
 def _checksum(body: dict) -> str:
@@ -332,8 +344,12 @@ class BioTipTracker:
     (default :func:`~lerobot_dextac.tactile.biotip.dome_markers`). Index i always names the same
     marker as in the simulator and the datasets."""
 
-    def __init__(self, calibration: StereoCalibration, config: TrackerConfig = TrackerConfig(),
-                 layout_mm: np.ndarray | None = None):
+    def __init__(
+        self,
+        calibration: StereoCalibration,
+        config: TrackerConfig = TrackerConfig(),
+        layout_mm: np.ndarray | None = None,
+    ):
         self.calib = calibration
         self.cfg = config
         self.layout_mm = dome_markers() if layout_mm is None else np.asarray(layout_mm, np.float64)
@@ -571,6 +587,13 @@ def split_side_by_side(frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 __all__ = [
-    "BioTipTracker", "DetectorConfig", "StereoCalibration", "StereoCalibrationError", "StereoFrame",
-    "TrackerConfig", "detect_markers", "split_side_by_side", "N_MARKERS",
+    "BioTipTracker",
+    "DetectorConfig",
+    "StereoCalibration",
+    "StereoCalibrationError",
+    "StereoFrame",
+    "TrackerConfig",
+    "detect_markers",
+    "split_side_by_side",
+    "N_MARKERS",
 ]

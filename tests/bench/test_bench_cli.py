@@ -70,7 +70,12 @@ def test_eval_bench_times_lerobot_eval_per_batch_size(tmp_path):
     # The two seeds as two side-by-side processes, merged: each seed's outcome as in one process.
     assert res["eval.processes2.batch1.trials_per_min"] > 0
     assert res["eval.processes2.batch1.same_outcomes_as_one_process"] is True
-    assert res["eval.fastest"] in ("eval.batch1.sync", "eval.batch2.sync", "eval.batch2.async", "eval.processes2.batch1")
+    assert res["eval.fastest"] in (
+        "eval.batch1.sync",
+        "eval.batch2.sync",
+        "eval.batch2.async",
+        "eval.processes2.batch1",
+    )
 
 
 @pytest.mark.slow
@@ -78,8 +83,22 @@ def test_demos_bench_records_the_same_demonstrations_per_setting(tmp_path):
     from lerobot_dextac.scripts import bench
 
     out = tmp_path / "demos.json"
-    assert bench.main(["--demos", "--demos-episodes", "2", "--demos-first-seed", "3", "--demos-max-frames", "6",
-                 "--json", str(out)]) == 0
+    assert (
+        bench.main(
+            [
+                "--demos",
+                "--demos-episodes",
+                "2",
+                "--demos-first-seed",
+                "3",
+                "--demos-max-frames",
+                "6",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     res = json.loads(out.read_text())
     assert res["demos.frames"] == 12  # every setting recorded the same 2 x 6 frames (checked by the bench)
     for name in ("simulation_only", "video", "video_lerobot_defaults", "png", "png_lerobot_defaults"):
@@ -88,7 +107,11 @@ def test_demos_bench_records_the_same_demonstrations_per_setting(tmp_path):
         all_cores = res["demos.cores"] * res["demos.simulated_s"] / res[f"demos.{name}.cpu_s"]
         assert res[f"demos.{name}.real_time_factor"] <= all_cores * 1.01
         assert res[f"demos.{name}.ceiling_real_time_factor"] == pytest.approx(
-            min(all_cores, res["demos.simulation_only.real_time_factor"]), rel=0.02)
+            min(all_cores, res["demos.simulation_only.real_time_factor"]), rel=0.02
+        )
         assert res[f"demos.{name}.cpu_ms_per_frame"] > 0
-    assert {"demos.video.speedup_vs_lerobot_defaults", "demos.png.target_5x_met",
-            "demos.video.target_5x_reachable"} <= set(res)
+    assert {
+        "demos.video.speedup_vs_lerobot_defaults",
+        "demos.png.target_5x_met",
+        "demos.video.target_5x_reachable",
+    } <= set(res)

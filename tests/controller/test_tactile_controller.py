@@ -99,8 +99,9 @@ def test_estimated_stiffness_scales_k_per_finger(kin):
     np.testing.assert_allclose(est.stiffness_n_per_m, exact.stiffness_n_per_m * np.array(ESTIMATED_FINGER_KP_SCALE),
                                rtol=1e-9)
     depth = np.linalg.norm(est.x_f - est.x_p, axis=1)
-    np.testing.assert_allclose(depth * np.array(ESTIMATED_FINGER_KP_SCALE), np.linalg.norm(exact.x_f - exact.x_p, axis=1),
-                               rtol=1e-9)
+    np.testing.assert_allclose(
+        depth * np.array(ESTIMATED_FINGER_KP_SCALE), np.linalg.norm(exact.x_f - exact.x_p, axis=1), rtol=1e-9
+    )
     with pytest.raises(ValueError, match="finger_kp_scale"):
         TactileControllerConfig(finger_kp_scale=(1.0, 0.0, 1.0))
     with pytest.raises(ValueError, match="3 values"):
@@ -349,8 +350,11 @@ def test_servo_force_limit_comes_from_the_servo_settings(kin):
     f, c = in_contact_readings()
     limits = {}
     for ma in (300, 150):
-        ctrl = TactileController(TactileControllerConfig(mode="force", finger_kp_scale=None), kinematics=kin,
-                                 servo=ServoSettings(goal_current_ma=ma))
+        ctrl = TactileController(
+            TactileControllerConfig(mode="force", finger_kp_scale=None),
+            kinematics=kin,
+            servo=ServoSettings(goal_current_ma=ma),
+        )
         limits[ma] = ctrl.step(Q_GRASP, action(Q_GRASP, f_d=(1.0, 1.0, 1.0)), f, c).servo_force_limit_n
     assert np.all(np.isfinite(limits[300])) and np.all(limits[300] > 0)
     np.testing.assert_allclose(limits[150], 0.5 * limits[300], rtol=1e-12)

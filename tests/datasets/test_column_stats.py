@@ -5,11 +5,10 @@ import numpy as np
 import pytest
 from lerobot.datasets import compute_stats
 from lerobot.datasets.compute_stats import RunningQuantileStats
+from quantile_stats_helpers import assert_same, feed
 
 from lerobot_dextac.datasets import column_stats
 from lerobot_dextac.lerobot_compat import counting_quantile_stats
-
-from quantile_stats_helpers import assert_same, feed
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])

@@ -46,8 +46,13 @@ def _resume_to(root, total: int) -> None:
 
     have = LeRobotDataset(REPO, root=root).meta.total_episodes
     if have < total:
-        run = subprocess.run([*DEMOS, f"--dataset.num_episodes={total - have}", f"--dataset.root={root}", "--resume=true"],
-                             capture_output=True, text=True, timeout=600, env=ENV)
+        run = subprocess.run(
+            [*DEMOS, f"--dataset.num_episodes={total - have}", f"--dataset.root={root}", "--resume=true"],
+            capture_output=True,
+            text=True,
+            timeout=600,
+            env=ENV,
+        )
         assert run.returncode == 0, run.stderr[-3000:]
     ds = LeRobotDataset(REPO, root=root)
     assert ds.meta.total_episodes == total
@@ -60,10 +65,16 @@ def _resume_to(root, total: int) -> None:
 def test_kill_9_while_recording_keeps_completed_episodes(tmp_path, after_episodes, delay_s):
     rng = np.random.default_rng(after_episodes * 100 + int(delay_s * 100))
     root = tmp_path / "data" / "dextac_30ml"
-    proc = subprocess.Popen([*DEMOS, "--dataset.num_episodes=4", f"--dataset.root={root}"], env=ENV,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [*DEMOS, "--dataset.num_episodes=4", f"--dataset.root={root}"],
+        env=ENV,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     t0 = time.time()
-    while _logged(root) < after_episodes and proc.poll() is None and time.time() - t0 < 900:  # a loaded machine is slow to start
+    while (
+        _logged(root) < after_episodes and proc.poll() is None and time.time() - t0 < 900
+    ):  # a loaded machine is slow to start
         time.sleep(0.02)
     time.sleep(delay_s + float(rng.uniform(0.0, 0.1)))
     proc.send_signal(signal.SIGKILL)
@@ -111,9 +122,17 @@ def test_crash_while_saving_an_episode_is_repaired(tmp_path):
     _resume_to(root, 3)
 
 
-RECORD = [sys.executable, "-m", "lerobot.scripts.lerobot_record", "--config_path=configs/robot/sim_30ml.yaml",
-          "--dataset.episode_time_s=1", "--dataset.no_stamp=true", "--robot.fixed_camera_hw=[48,64]",
-          "--robot.tactile_hw=[48,64]", "--robot.start=grasped"]
+RECORD = [
+    sys.executable,
+    "-m",
+    "lerobot.scripts.lerobot_record",
+    "--config_path=configs/robot/sim_30ml.yaml",
+    "--dataset.episode_time_s=1",
+    "--dataset.no_stamp=true",
+    "--robot.fixed_camera_hw=[48,64]",
+    "--robot.tactile_hw=[48,64]",
+    "--robot.start=grasped",
+]
 
 
 # lerobot-record's episodes last 1 s of wall time: on a slow or loaded machine that is a dozen frames, in
@@ -131,9 +150,14 @@ def _default_sigint() -> None:
 
 
 def _record(root, episodes: int, *extra: str, log=None):
-    return subprocess.Popen([*RECORD, f"--dataset.root={root}", f"--dataset.num_episodes={episodes}", *extra],
-                            env=ENV, stdout=log or subprocess.DEVNULL, stderr=subprocess.STDOUT,
-                            cwd=Path(__file__).parents[2], preexec_fn=_default_sigint)
+    return subprocess.Popen(
+        [*RECORD, f"--dataset.root={root}", f"--dataset.num_episodes={episodes}", *extra],
+        env=ENV,
+        stdout=log or subprocess.DEVNULL,
+        stderr=subprocess.STDOUT,
+        cwd=Path(__file__).parents[2],
+        preexec_fn=_default_sigint,
+    )
 
 
 @pytest.mark.slow
@@ -155,15 +179,20 @@ def test_kill_during_stock_lerobot_record_keeps_completed_episodes(tmp_path, vid
     with log_path.open("wb") as log:
         proc = _record(root, 6, f"--dataset.video={str(video).lower()}", log=log)
         t0 = time.time()
-        while (f"Recording episode {kill_after}" not in log_path.read_text(errors="replace")
-               and proc.poll() is None and time.time() - t0 < 600):
+        while (
+            f"Recording episode {kill_after}" not in log_path.read_text(errors="replace")
+            and proc.poll() is None
+            and time.time() - t0 < 600
+        ):
             time.sleep(0.02)
         time.sleep(float(rng.uniform(0.0, 1.2)))  # anywhere in the next episode, its save included
         proc.send_signal(sig)
         proc.wait(timeout=120)
     if sig == signal.SIGKILL:
         assert proc.returncode == -signal.SIGKILL, log_path.read_text()[-3000:]
-        with pytest.raises(Exception):  # what the user meets without the repair
+        # What the user meets without the repair; which error depends on where the kill landed (a parquet file
+        # without footer: pyarrow's ArrowInvalid; half-written metadata: a JSON or key error).
+        with pytest.raises(Exception):  # noqa: B017
             LeRobotDataset(REPO, root=root)
 
     report = repair_dataset(root)
@@ -175,7 +204,8 @@ def test_kill_during_stock_lerobot_record_keeps_completed_episodes(tmp_path, vid
     ds = LeRobotDataset(REPO, root=root)
     assert ds.meta.total_episodes == kept and len(ds) == ds.meta.total_frames
     assert [ds.meta.episodes[e]["length"] for e in range(kept)] == [
-        int((np.asarray(ds.hf_dataset["episode_index"]) == e).sum()) for e in range(kept)]
+        int((np.asarray(ds.hf_dataset["episode_index"]) == e).sum()) for e in range(kept)
+    ]
     last = ds[len(ds) - 1]
     assert int(last["episode_index"]) == kept - 1 and last["observation.images.fixed_rgb"].shape == (3, 48, 64)
     rep = integrity.check_dataset(root, REPO, image_frames_per_episode=RECORD_IMAGE_CHECK_FRAMES)

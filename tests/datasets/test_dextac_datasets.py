@@ -12,8 +12,15 @@ import pytest
 
 import lerobot_dextac  # noqa: F401
 from lerobot_dextac.datasets import integrity, sample_filter, schema
-from lerobot_dextac.features import (ACTION_KEYS, CAMERAS, COP_VALID_KEY, FINGERS, STATE_KEYS, marker_cloud_key,
-                                     marker_valid_key)
+from lerobot_dextac.features import (
+    ACTION_KEYS,
+    CAMERAS,
+    COP_VALID_KEY,
+    FINGERS,
+    STATE_KEYS,
+    marker_cloud_key,
+    marker_valid_key,
+)
 from lerobot_dextac.robots.gex_dextac import sim_backend
 
 HW = (48, 64)  # tactile dots are sub-pixel below about 40x50: contact would not show
@@ -79,7 +86,9 @@ def test_demos_load_and_pass_integrity(demo_root):
                 assert np.all(np.isfinite(np.asarray(value, dtype=np.float64))), (key, stat)
     log = schema.read_episode_log(demo_root)
     assert [e["seed"] for e in log] == [3, 4] and all(e["frames"] == FRAMES for e in log)
-    assert sim_backend.registered_worlds() == {} or all(not k.startswith("demos-") for k in sim_backend.registered_worlds())
+    assert sim_backend.registered_worlds() == {} or all(
+        not k.startswith("demos-") for k in sim_backend.registered_worlds()
+    )
 
 
 def test_integrity_detects_bad_data(demo_root):
@@ -159,8 +168,15 @@ def test_integrity_refuses_a_dataset_recorded_before_the_gate(demo_root, tmp_pat
 def test_card_lists_features_with_units(demo_root):
     text = (demo_root / "README.md").read_text()
     assert "task_categories:" in text and "LeRobot" in text
-    for needle in ("`observation.state`", "`thumb.force_n` | N", "`joint1.pos` | rad", "`index.cop_x_mm` | mm",
-                   "`observation.tactile.middle_markers_disp_10um`", "observation.images.index_tactile_right", "Sensor frame".lower()):
+    for needle in (
+        "`observation.state`",
+        "`thumb.force_n` | N",
+        "`joint1.pos` | rad",
+        "`index.cop_x_mm` | mm",
+        "`observation.tactile.middle_markers_disp_10um`",
+        "observation.images.index_tactile_right",
+        "Sensor frame".lower(),
+    ):
         assert needle.lower() in text.lower(), needle
 
 

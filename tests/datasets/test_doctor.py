@@ -31,7 +31,9 @@ def test_doctor_finds_no_outlier_in_state_or_action(tmp_path):
     summary = record_size(30, 4, root, "local/dextac_30ml", image_hw=(48, 64), seed=1000)
     assert summary["frames"] > 400
     warnings = _doctor(root)
-    outliers = [w for w in warnings if "outlier" in w and w.split("[")[0].split(":")[0] in ("action", "observation.state")]
+    outliers = [
+        w for w in warnings if "outlier" in w and w.split("[")[0].split(":")[0] in ("action", "observation.state")
+    ]
     assert outliers == [], outliers
     # It still reads the dataset: it warns about the marker masks of markers nothing touches (documented).
     assert any("markers_valid" in w for w in warnings)

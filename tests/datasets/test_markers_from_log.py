@@ -72,7 +72,9 @@ def test_clouds_join_the_frames_they_were_observed_with(tmp_path):
         want = np.stack([c[f] for c in expected])
         lost = np.isnan(want).any(-1)
         np.testing.assert_array_equal(valid, (~lost).astype(np.uint8))
-        assert ds.meta.features[marker_cloud_key(f)]["dtype"] == "int16" and not got[lost].any()  # a lost marker: displacement 0
+        assert (
+            ds.meta.features[marker_cloud_key(f)]["dtype"] == "int16" and not got[lost].any()
+        )  # a lost marker: displacement 0
         cloud = decode_marker_cloud(got, valid, read_biotip_meta(root)["reference_markers_mm"][f])
         assert np.isnan(cloud[lost]).all()
         assert np.abs(cloud[~lost] - want[~lost]).max() <= MARKER_STEP_MM / 2 + 1e-5  # the 10 um rounding only

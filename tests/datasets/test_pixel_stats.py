@@ -4,11 +4,10 @@ must be LeRobot's RunningQuantileStats figures bit for bit: they go into stats.j
 import numpy as np
 import pytest
 from lerobot.datasets.compute_stats import RunningQuantileStats
+from quantile_stats_helpers import assert_same, feed
 
 from lerobot_dextac.datasets import pixel_stats
 from lerobot_dextac.lerobot_compat import counting_quantile_stats
-
-from quantile_stats_helpers import assert_same, feed
 
 
 @pytest.mark.parametrize("seed", range(4))

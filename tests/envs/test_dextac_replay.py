@@ -12,10 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import HW
 from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
-
-from conftest import HW
 
 
 @pytest.fixture(scope="module")
@@ -108,16 +107,34 @@ def test_lerobot_eval_cli_with_replay_policy_then_report(checkpoint, tmp_path):
     parts = [tmp_path / f"part{s}" for s in (1000, 1001)]
     base = [c for c in cmd if not c.startswith(("--eval.", "--output_dir"))] + ["--eval.n_episodes=1",
                                                                                "--eval.batch_size=1"]
-    procs = [subprocess.Popen(base + [f"--seed={s}", f"--output_dir={p}"], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, text=True, env=env) for s, p in zip((1000, 1001), parts)]
+    procs = [
+        subprocess.Popen(
+            base + [f"--seed={s}", f"--output_dir={p}"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        for s, p in zip((1000, 1001), parts, strict=False)
+    ]
     for p in procs:
         assert p.wait(timeout=300) == 0, p.stderr.read()[-3000:]
-    merge = subprocess.run([str(Path(sys.executable).with_name("lerobot-dextac-merge-eval")), *map(str, parts),
-                            f"--output_dir={tmp_path / 'merged'}"], capture_output=True, text=True, timeout=120)
+    merge = subprocess.run(
+        [
+            str(Path(sys.executable).with_name("lerobot-dextac-merge-eval")),
+            *map(str, parts),
+            f"--output_dir={tmp_path / 'merged'}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert merge.returncode == 0, merge.stderr[-3000:]
     merged = json.loads((tmp_path / "merged" / "eval_info.json").read_text())
     assert merged["per_task"][0]["metrics"]["max_rewards"] == info["per_task"][0]["metrics"]["max_rewards"]
     assert merged["per_group"]["dextac_syringe_30ml"]["pc_success"] == group["pc_success"]
     by_seed = {r["seed"]: r for r in records}
-    for r in (json.loads(x) for x in (tmp_path / "merged" / "dextac_outcomes" / "merged.jsonl").read_text().splitlines()):
+    for r in (
+        json.loads(x) for x in (tmp_path / "merged" / "dextac_outcomes" / "merged.jsonl").read_text().splitlines()
+    ):
         assert (r["outcome"], r["first_action"]) == (by_seed[r["seed"]]["outcome"], by_seed[r["seed"]]["first_action"])

@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import HW
 from lerobot.configs import FeatureType
 from lerobot.envs.configs import EnvConfig
 from lerobot.envs.utils import env_to_policy_features, preprocess_observation
@@ -15,8 +16,6 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_dextac.envs.configs import CONTROLLER_MODES, GYM_ID, SIZES_ML, START_MODES, DextacSyringeEnvConfig
 from lerobot_dextac.features import ACTION_KEYS, CAMERAS, FINGERS, STATE_KEYS
-
-from conftest import HW
 
 
 def _small_cfg(**kw):
@@ -73,14 +72,20 @@ def test_policy_features_equal_the_dataset_contract():
     assert ds[ACTION]["names"] == list(ACTION_KEYS)
 
 
-@pytest.mark.parametrize("kw,match", [
-    ({"controller": "impedance"}, r"unknown controller mode 'impedance'; allowed: \['position', 'force', 'force_cop'\]"),
-    ({"syringe_ml": 45}, r"unknown syringe size\(s\) \[45\] mL; allowed: \[20, 30, 50, 60\]"),
-    ({"syringe_ml": [30, 30]}, "lists a size twice"),
-    ({"start": "half"}, "unknown start 'half'"),
-    ({"tactile_height": 4}, r"tactile_height/width must be integers in \[8, 2048\]"),
-    ({"fps": 50}, "fps must be 30"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (
+            {"controller": "impedance"},
+            r"unknown controller mode 'impedance'; allowed: \['position', 'force', 'force_cop'\]",
+        ),
+        ({"syringe_ml": 45}, r"unknown syringe size\(s\) \[45\] mL; allowed: \[20, 30, 50, 60\]"),
+        ({"syringe_ml": [30, 30]}, "lists a size twice"),
+        ({"start": "half"}, "unknown start 'half'"),
+        ({"tactile_height": 4}, r"tactile_height/width must be integers in \[8, 2048\]"),
+        ({"fps": 50}, "fps must be 30"),
+    ],
+)
 def test_bad_config_is_a_clear_error(kw, match):
     with pytest.raises(ValueError, match=match):
         DextacSyringeEnvConfig(**kw)
@@ -139,8 +144,9 @@ def test_observation_is_the_dataset_contract(make_env):
     np.testing.assert_allclose(obs["agent_pos"][11:14], [tips[f].force_n for f in FINGERS], atol=1e-5)
     np.testing.assert_allclose(obs["agent_pos"][14:], np.concatenate([tips[f].cop_mm for f in FINGERS]), atol=1e-5)
     # LeRobot's converter turns it into the dataset's keys.
-    batch = preprocess_observation({"pixels": {k: v[None] for k, v in obs["pixels"].items()},
-                                    "agent_pos": obs["agent_pos"][None]})
+    batch = preprocess_observation(
+        {"pixels": {k: v[None] for k, v in obs["pixels"].items()}, "agent_pos": obs["agent_pos"][None]}
+    )
     assert sorted(batch) == sorted([OBS_STATE] + [f"observation.images.{c}" for c in CAMERAS])
     assert env.render().shape == (480, 640, 3)  # the videos' size, not the policy's input size
     assert env.metadata["render_fps"] == 30
@@ -232,8 +238,14 @@ def test_every_episode_length_gives_its_step_limit_and_a_record(length_s, tmp_pa
     episode that was not 15 s long before the env could write its record."""
     from lerobot_dextac.envs.configs import DextacSyringeEnvConfig
 
-    cfg = DextacSyringeEnvConfig(episode_length_s=length_s, outcome_dir=str(tmp_path), observation_height=HW[0],
-                                 observation_width=HW[1], tactile_height=HW[0], tactile_width=HW[1])
+    cfg = DextacSyringeEnvConfig(
+        episode_length_s=length_s,
+        outcome_dir=str(tmp_path),
+        observation_height=HW[0],
+        observation_width=HW[1],
+        tactile_height=HW[0],
+        tactile_width=HW[1],
+    )
     vec = cfg.create_envs(1)["dextac_syringe_30ml"][0]
     try:
         assert vec.call("_max_episode_steps") == (int(length_s * 30),)

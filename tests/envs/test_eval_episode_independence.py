@@ -138,11 +138,22 @@ def test_lerobot_eval_is_bit_identical_when_repeated(checkpoint, tmp_path):
 
 def _rollout(checkpoint: Path, tmp_path: Path, name: str, seed: int, episodes: int) -> tuple[list[dict], list]:
     out_json = tmp_path / f"{name}.json"
-    cmd = [sys.executable, "-m", "lerobot_dextac.scripts.rollout", "--robot.type=gex_dextac",
-           "--robot.mode=deployment", "--robot.controller.mode=force_cop", f"--robot.seed={seed}",
-           f"--robot.fixed_camera_hw=[{IMAGE_HW[0]},{IMAGE_HW[1]}]", f"--robot.tactile_hw=[{IMAGE_HW[0]},{IMAGE_HW[1]}]",
-           f"--policy.path={checkpoint}", f"--episodes={episodes}", f"--episode_time_s={EPISODE_S}",
-           f"--dataset.root={tmp_path / name}", f"--output_json={out_json}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "lerobot_dextac.scripts.rollout",
+        "--robot.type=gex_dextac",
+        "--robot.mode=deployment",
+        "--robot.controller.mode=force_cop",
+        f"--robot.seed={seed}",
+        f"--robot.fixed_camera_hw=[{IMAGE_HW[0]},{IMAGE_HW[1]}]",
+        f"--robot.tactile_hw=[{IMAGE_HW[0]},{IMAGE_HW[1]}]",
+        f"--policy.path={checkpoint}",
+        f"--episodes={episodes}",
+        f"--episode_time_s={EPISODE_S}",
+        f"--dataset.root={tmp_path / name}",
+        f"--output_json={out_json}",
+    ]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env={**os.environ, "MUJOCO_GL": "egl"})
     assert run.returncode == 0, run.stderr[-3000:]
     from lerobot.datasets.lerobot_dataset import LeRobotDataset

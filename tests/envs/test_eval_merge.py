@@ -25,7 +25,7 @@ def _part(root, seeds, rewards, records_beyond=()):
     (root / "eval_info.json").write_text(json.dumps(info))
     (root / "dextac_outcomes").mkdir()
     lines = [json.dumps({"seed": s, "outcome": {1.0: "success", 0.5: "partial", 0.0: "failure"}[r]})
-             for s, r in zip(seeds, rewards)]
+             for s, r in zip(seeds, rewards, strict=False)]
     lines += [json.dumps({"seed": s, "outcome": "failure"}) for s in records_beyond]
     (root / "dextac_outcomes" / "episodes_1_a.jsonl").write_text("\n".join(reversed(lines)) + "\n")
     return root

@@ -29,7 +29,9 @@ def test_paper_plan_follows_the_paper_and_keeps_seeds_apart(tmp_path):
     assert not demo & ev and min(demo | ev) >= 1000 and min(demo) >= DEMO_SEED_BASE and min(ev) >= EVAL_SEED_BASE
     assert SCALES["paper"].train_steps == 2000 and SCALES["paper"].batch_size == 8
     # Both networks train on the one filtered dataset.
-    assert stages["train_dextac"].config["input"] == stages["train_no_tactile"].config["input"] == stages["dataset"].hash
+    assert (
+        stages["train_dextac"].config["input"] == stages["train_no_tactile"].config["input"] == stages["dataset"].hash
+    )
     with pytest.raises(ValueError, match="unknown suite 'tables'"):
         build_stages("tables", "paper", tmp_path)
 
@@ -56,13 +58,33 @@ def test_workers_split_an_eval_stage_by_seed_range_and_merge_it(tmp_path, monkey
             ran.append((seed, n))
             (out / "dextac_outcomes").mkdir(parents=True)
             rewards = [1.0 if s % 2 else 0.5 for s in range(seed, seed + n)]
-            (out / "eval_info.json").write_text(json.dumps({
-                "per_task": [{"task_group": "dextac_syringe_30ml", "task_id": 0, "metrics": {
-                    "sum_rewards": rewards, "max_rewards": rewards, "successes": [r == 1.0 for r in rewards],
-                    "video_paths": [], "predicted_video_paths": []}}],
-                "per_group": {}, "overall": {"n_episodes": n, "eval_s": 1.0}}))
-            (out / "dextac_outcomes" / "e.jsonl").write_text("".join(
-                json.dumps({"seed": s, "outcome": "success" if s % 2 else "partial"}) + "\n" for s in range(seed, seed + n)))
+            (out / "eval_info.json").write_text(
+                json.dumps(
+                    {
+                        "per_task": [
+                            {
+                                "task_group": "dextac_syringe_30ml",
+                                "task_id": 0,
+                                "metrics": {
+                                    "sum_rewards": rewards,
+                                    "max_rewards": rewards,
+                                    "successes": [r == 1.0 for r in rewards],
+                                    "video_paths": [],
+                                    "predicted_video_paths": [],
+                                },
+                            }
+                        ],
+                        "per_group": {},
+                        "overall": {"n_episodes": n, "eval_s": 1.0},
+                    }
+                )
+            )
+            (out / "dextac_outcomes" / "e.jsonl").write_text(
+                "".join(
+                    json.dumps({"seed": s, "outcome": "success" if s % 2 else "partial"}) + "\n"
+                    for s in range(seed, seed + n)
+                )
+            )
 
     monkeypatch.setattr(Stage, "sh_side_by_side", fake_side_by_side)
     st = stages["eval_dextac_30ml"]
@@ -72,7 +94,10 @@ def test_workers_split_an_eval_stage_by_seed_range_and_merge_it(tmp_path, monkey
     assert ran == [(st.seeds[0], 3), (st.seeds[3], 2)]  # 5 trials: ranges of 3 and 2
     assert st.check(d) == ""
     info = json.loads((d / "eval" / "eval_info.json").read_text())
-    assert info["overall"]["n_episodes"] == 5 and [p["seeds"] for p in info["dextac_parts"]] == [st.seeds[:3], st.seeds[3:]]
+    assert info["overall"]["n_episodes"] == 5 and [p["seeds"] for p in info["dextac_parts"]] == [
+        st.seeds[:3],
+        st.seeds[3:],
+    ]
     assert "lerobot-dextac-merge-eval" in st.commands[-1][0]
     with pytest.raises(ValueError, match="workers must be >= 1"):
         build_stages("all", "small", tmp_path, workers=0)
@@ -88,8 +113,18 @@ def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     out = tmp_path / "exp"
     assert experiments.main(["--suite", "all", "--scale", "smoke", "--out", str(out)]) == 0
     report = (out / "report.md").read_text()
-    for needle in ("Table I", "Table II", "| DexTac |", "| w/o CoP |", "| w/o Tactile |", "91.67", "65.00",
-                   "lerobot-train", "lerobot-eval", "git_commit"):
+    for needle in (
+        "Table I",
+        "Table II",
+        "| DexTac |",
+        "| w/o CoP |",
+        "| w/o Tactile |",
+        "91.67",
+        "65.00",
+        "lerobot-train",
+        "lerobot-eval",
+        "git_commit",
+    ):
         assert needle in report, needle
     assert "## Learning curves" in report
     for fig in ("fig7_success.png", "fig6_thumb_errors.png", "fig5_tactile_command.png", "training_loss.png"):

@@ -7,11 +7,10 @@ import logging
 
 import pytest
 import torch
+from dextac_policy_helpers import IMAGE_HW
 
 from lerobot_dextac.features import FIXED_CAMERA, JOINT_KEYS, STATE_KEYS
 from lerobot_dextac.policies.dextac_act.synthetic import make_synthetic_dextac_dataset
-
-from dextac_policy_helpers import IMAGE_HW
 
 logging.getLogger("torchcodec").setLevel(logging.ERROR)
 

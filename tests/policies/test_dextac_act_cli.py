@@ -10,12 +10,10 @@ from pathlib import Path
 
 import pytest
 import torch
-
+from dextac_policy_helpers import first_batch
 from lerobot.policies.factory import make_pre_post_processors
 
 from lerobot_dextac.policies.dextac_act import DextacActPolicy
-
-from dextac_policy_helpers import first_batch
 
 TRAIN = [sys.executable, "-m", "lerobot.scripts.lerobot_train"]
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs" / "policy"

@@ -8,14 +8,12 @@ from pathlib import Path
 
 import pytest
 import yaml
-
+from dextac_policy_helpers import TINY
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.factory import make_policy
 
 from lerobot_dextac.features import TACTILE_CAMERAS
 from lerobot_dextac.policies.dextac_act import DextacActConfig, DextacFeatureError
-
-from dextac_policy_helpers import TINY
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs" / "policy"
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import pytest
 import torch
+from dextac_policy_helpers import build, first_batch
 
 from lerobot_dextac.policies.dextac_act import cpu_dtype
 from lerobot_dextac.policies.dextac_act.configuration_dextac_act import DextacActConfig
-
-from dextac_policy_helpers import build, first_batch
 
 
 @pytest.fixture

@@ -7,7 +7,7 @@ import logging
 import numpy as np
 import pytest
 import torch
-
+from dextac_policy_helpers import build, first_batch, training_dataset
 from lerobot.policies.factory import make_pre_post_processors
 from lerobot.utils.constants import OBS_STATE
 
@@ -15,8 +15,6 @@ from lerobot_dextac.features import FORCE_SLICE, JOINT_SLICE, TACTILE_CAMERAS
 from lerobot_dextac.policies.dextac_act import DextacActPolicy
 from lerobot_dextac.policies.dextac_act.configuration_dextac_act import image_key
 from lerobot_dextac.policies.dextac_act.fast_layers import fold_frozen_batchnorm
-
-from dextac_policy_helpers import build, first_batch, training_dataset
 
 
 def train(policy, pre, dataset, steps, lr=3e-4, batch_size=4, seed=0, distinct_batches=None):

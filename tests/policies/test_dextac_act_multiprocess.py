@@ -16,7 +16,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from test_dextac_act_cli import CONFIG_DIR, TINY_ARGS
 
 STEPS = 3

@@ -5,20 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-
+from dextac_policy_helpers import build, first_batch
 from lerobot.lerobot_types import TransitionKey
 from lerobot.processor.converters import create_transition
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_dextac.features import COP_SLICE, FORCE_SLICE, JOINT_SLICE
-from lerobot_dextac.tactile.biotip import COP_MIN_FORCE_N
 from lerobot_dextac.policies.dextac_act.processor_dextac_act import (
     DEXTAC_ACTION_STATS_MARKER,
     compute_chunk_action_stats,
     load_state_action_episodes,
 )
-
-from dextac_policy_helpers import build, first_batch
+from lerobot_dextac.tactile.biotip import COP_MIN_FORCE_N
 
 
 def _brute_force_chunk_targets(state, action, episodes, chunk_size, mask):
@@ -95,7 +93,9 @@ def test_preprocessor_makes_delta_q_and_postprocessor_undoes_it(dextac_dataset):
     # The training target, unnormalized, is Δq = q_action - q_t for the joints, F/CoP as measured.
     unnormalize = next(s for s in post.steps if type(s).__name__ == "UnnormalizerProcessorStep")
     target = unnormalize(create_transition(action=processed[ACTION]))[TransitionKey.ACTION]
-    torch.testing.assert_close(target[..., JOINT_SLICE], absolute[..., JOINT_SLICE] - q_t[:, None, :], atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(
+        target[..., JOINT_SLICE], absolute[..., JOINT_SLICE] - q_t[:, None, :], atol=1e-4, rtol=1e-4
+    )
     torch.testing.assert_close(target[..., FORCE_SLICE], absolute[..., FORCE_SLICE], atol=1e-4, rtol=1e-4)
     # The full postprocessor gives the dataset's absolute joint positions back.
     torch.testing.assert_close(post(processed[ACTION]), absolute, atol=1e-4, rtol=1e-4)
@@ -207,7 +207,7 @@ def test_cop_loss_skips_frames_without_contact(dextac_dataset):
     mask = processed[TARGET_MASK_KEY]
     force = batch[ACTION][..., FORCE_SLICE]
     torch.testing.assert_close(mask[..., COP_SLICE][..., ::2], force >= COP_MIN_FORCE_N)
-    assert mask[..., :COP_SLICE.start].all()
+    assert mask[..., : COP_SLICE.start].all()
     off, on = ~mask[..., COP_SLICE], mask[..., COP_SLICE]
     assert off.any() and on.any(), "the batch should hold frames with and without contact"
     policy.eval()  # no dropout: the same weights give the same loss

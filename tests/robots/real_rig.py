@@ -62,7 +62,7 @@ def write_calibrations(cal_dir, config, hand):
 
     calib = {
         name: MotorCalibration(id=i, drive_mode=0, homing_offset=-300 + 50 * i, range_min=1000, range_max=3600)
-        for name, i in zip(JOINT_NAMES, config.motor_ids)
+        for name, i in zip(JOINT_NAMES, config.motor_ids, strict=False)
     }
     motors.save_motor_calibration(calib, config.motor_calibration_path())
     for f in FINGERS:
@@ -79,7 +79,9 @@ class Rig:
         self.hand = FakeDynamixelHand()
         self.scene = Scene()
         cams = {**default_cameras(), FIXED_CAMERA: opencv_camera("7")}
-        self.config = RealBackendConfig(port="/dev/fake-gx11", calibration_fpath=str(cal_dir / "gx11.json"), cameras=cams)
+        self.config = RealBackendConfig(
+            port="/dev/fake-gx11", calibration_fpath=str(cal_dir / "gx11.json"), cameras=cams
+        )
         self.calib = write_calibrations(cal_dir, self.config, self.hand)
 
     def bus_factory(self, cfg):
@@ -114,5 +116,5 @@ class Rig:
 def set_joint_angles(hand, calib, q):
     """Place the fake motors (raw encoder) where the given joint angles are (homing included)."""
     present = motors.rad_to_ticks(q)
-    for name, i, t in zip(JOINT_NAMES, range(1, 12), present):
+    for name, i, t in zip(JOINT_NAMES, range(1, 12), present, strict=False):
         hand.motors[i].actual = int(t) - calib[name].homing_offset

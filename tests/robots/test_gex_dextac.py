@@ -318,10 +318,12 @@ def test_real_backend_gets_our_fields(tmp_path):
     from lerobot_dextac.robots.gex_dextac.gex_dextac import GexDextac
 
     real = RealHandConfig(port="/dev/ttyFAKE9", baudrate=57600, motor_ids=tuple(range(21, 32)),
-                          joint_directions=(-1.0,) + (1.0,) * 10, sensor_ids={"thumb": "t7", "index": "i7", "middle": "m7"})
+                          joint_directions=(-1.0,) + (1.0,) * 10,
+                          sensor_ids={"thumb": "t7", "index": "i7", "middle": "m7"})
     real.cameras["thumb_tactile_left"] = opencv_camera("/dev/video9")
-    robot = GexDextac(GexDextacConfig(backend="real", real=real, fixed_camera_hw=(40, 50), tactile_hw=HW,
-                                      calibration_dir=tmp_path))
+    robot = GexDextac(
+        GexDextacConfig(backend="real", real=real, fixed_camera_hw=(40, 50), tactile_hw=HW, calibration_dir=tmp_path)
+    )
     backend = robot._make_backend()  # builds the config only; nothing is opened
     assert backend.config.port == "/dev/ttyFAKE9" and backend.config.baudrate == 57600
     assert backend.config.motor_ids == tuple(range(21, 32)) and backend.config.joint_directions[0] == -1.0

@@ -34,8 +34,17 @@ def robot_on(real_rig, tmp_path, monkeypatch):
     made = []
 
     def make(mode="deployment", connect=True, **kw):
-        cfg = GexDextacConfig(backend="real", mode=mode, id="gx11", calibration_dir=tmp_path, world_id=f"real-{len(made)}",
-                              real=real_rig.config_for_robot(), tactile_hw=HW, fixed_camera_hw=HW, **kw)
+        cfg = GexDextacConfig(
+            backend="real",
+            mode=mode,
+            id="gx11",
+            calibration_dir=tmp_path,
+            world_id=f"real-{len(made)}",
+            real=real_rig.config_for_robot(),
+            tactile_hw=HW,
+            fixed_camera_hw=HW,
+            **kw,
+        )
         robot = make_robot_from_config(cfg)
         made.append(robot)
         if connect:
@@ -184,7 +193,9 @@ def test_nan_force_is_held_then_a_sensor_fault(real_rig, robot_on, monkeypatch):
     monkeypatch.setattr(tracker, "process", nan_force)
     for _ in range(2):
         assert robot.get_observation()["middle.force_n"] == good["middle.force_n"]
-    with pytest.raises(sim_backend.SensorFault, match=r"middle fingertip failed: non-finite force/CoP .*3 frames in a row"):
+    with pytest.raises(
+        sim_backend.SensorFault, match=r"middle fingertip failed: non-finite force/CoP .*3 frames in a row"
+    ):
         robot.get_observation()
     assert _torque(real_rig) == {0}
 
@@ -193,8 +204,11 @@ def test_motor_that_stops_answering_is_named(real_rig, robot_on):
     robot = robot_on()
     robot.get_observation()
     real_rig.hand.silent_ids = {5}
-    with pytest.raises(RealHandError, match=r"not answering: \['joint5 \(ID 5\)'\].*torque could NOT be switched off on "
-                                            r"\['joint5'\].*cut the hand's power"):
+    with pytest.raises(
+        RealHandError,
+        match=r"not answering: \['joint5 \(ID 5\)'\].*torque could NOT be switched off on "
+        r"\['joint5'\].*cut the hand's power",
+    ):
         robot.get_observation()
     torque = real_rig.hand.torque()
     assert {i: v for i, v in torque.items() if i != 5} == {i: 0 for i in torque if i != 5}  # the others are off
@@ -206,8 +220,11 @@ def test_corrupt_reply_is_retried_and_persistent_corruption_is_a_fault(real_rig,
     obs = robot.get_observation()
     assert np.isfinite(obs["thumb.force_n"]) and _torque(real_rig) == {1}
     real_rig.hand.corrupt_replies = 10**6  # a broken line: every reply corrupt, torque off cannot be confirmed
-    with pytest.raises(RealHandError, match=r"reading joint positions failed.*Incorrect status packet.*torque could NOT "
-                                            r"be switched off.*cut the hand's power"):
+    with pytest.raises(
+        RealHandError,
+        match=r"reading joint positions failed.*Incorrect status packet.*torque could NOT "
+        r"be switched off.*cut the hand's power",
+    ):
         robot.get_observation()
     real_rig.hand.corrupt_replies = 0
     robot.disconnect()
@@ -228,8 +245,11 @@ def test_usb_adapter_unplugged_mid_episode(real_rig, robot_on):
     obs = robot.get_observation()
     robot.send_action(_action([obs[k] for k in JOINT_KEYS]))
     real_rig.hand.unplugged = True
-    with pytest.raises(RealHandError, match=r"serial adapter stopped responding .*unplugged.*torque could NOT be "
-                                            r"switched off.*cut the hand's power"):
+    with pytest.raises(
+        RealHandError,
+        match=r"serial adapter stopped responding .*unplugged.*torque could NOT be "
+        r"switched off.*cut the hand's power",
+    ):
         robot.get_observation()
     real_rig.hand.unplugged = False
     robot.disconnect()  # does not hang or raise on a dead bus

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from lerobot.cameras.opencv.configuration_opencv import OpenCVCameraConfig
 from fake_dynamixel import INST_SYNC_READ
+from lerobot.cameras.opencv.configuration_opencv import OpenCVCameraConfig
 from real_rig import REF, RIG
 from real_rig import set_joint_angles as _set_joint_angles
 
@@ -65,7 +65,9 @@ def test_connect_teaching_configures_motors_and_reads_state(rig):
         assert set(hand.register("Goal_Current").values()) == {300}
         assert set(hand.register("Goal_PWM").values()) == {800}
         assert set(hand.register("Return_Delay_Time").values()) == {0}
-        assert hand.register("Homing_Offset") == {i: calib[n].homing_offset for n, i in zip(JOINT_NAMES, range(1, 12))}
+        assert hand.register("Homing_Offset") == {
+            i: calib[n].homing_offset for n, i in zip(JOINT_NAMES, range(1, 12), strict=False)
+        }
         assert not hand.writes_of("Goal_Position")
 
         pressed = press_cloud(REF, (1.0, 0.5), 1.2, 2.5, (0.2, 0.0))
@@ -108,7 +110,7 @@ def test_deployment_holds_pose_then_tracks_commands(rig):
         goals = [(k, i, v) for k, (i, n, v) in enumerate(hand.writes) if n == "Goal_Position"]
         assert len(goals) >= 11 and all(k < first_torque_on for k, _, _ in goals[:11])
         present = motors.rad_to_ticks(q0)
-        assert {i: v for _, i, v in goals[:11]} == {i: int(t) for i, t in zip(range(1, 12), present)}
+        assert {i: v for _, i, v in goals[:11]} == {i: int(t) for i, t in zip(range(1, 12), present, strict=False)}
         assert np.abs(be.read_joints() - q0).max() <= TWO_PI_TICK
 
         lo, hi = be.joint_limits()
@@ -193,7 +195,7 @@ def test_motor_calibration_flow(rig, tmp_path, monkeypatch):
     assert "zero pose" in prompts[0]
     assert set(hand.torque().values()) == {0}
     saved = motors.load_motor_calibration(tmp_path / "gx11.json")
-    for n, i in zip(JOINT_NAMES, range(1, 12)):
+    for n, i in zip(JOINT_NAMES, range(1, 12), strict=False):
         assert saved[n].homing_offset == 2047 - at_zero[i]  # zero pose reads ZERO_TICK
         assert (saved[n].range_min, saved[n].range_max) == (2047 - 300, 2047 + 300)
         assert hand.motors[i].get("Homing_Offset") == saved[n].homing_offset
@@ -208,7 +210,10 @@ def test_missing_motor_id(rig, tmp_path):
     hand, scene, calib, make = rig
     del hand.motors[11]
     be = make()
-    with pytest.raises(RealHandError, match=r"(?s)motor check failed; not answering: \['joint11 \(ID 11\)'\].*Missing motor IDs:\s*- 11"):
+    with pytest.raises(
+        RealHandError,
+        match=r"(?s)motor check failed; not answering: \['joint11 \(ID 11\)'\].*Missing motor IDs:\s*- 11",
+    ):
         be.connect()
     assert not be.is_connected
     assert set(hand.torque().values()) == {0}
@@ -259,8 +264,11 @@ def test_dead_camera_at_connect(rig):
 def test_camera_at_another_resolution_than_its_calibration(rig):
     hand, scene, calib, make = rig
     scene.resized["index.left"] = (240, 320)
-    with pytest.raises(RealHandError, match=r"index BioTip 'biotip-index': cannot tare: .*left image is 320x240 px "
-                                            r"but the stereo calibration is for 640x480"):
+    with pytest.raises(
+        RealHandError,
+        match=r"index BioTip 'biotip-index': cannot tare: .*left image is 320x240 px "
+        r"but the stereo calibration is for 640x480",
+    ):
         make(teaching=False).connect()
     assert set(hand.torque().values()) == {0}
 
@@ -277,7 +285,9 @@ def test_stereo_calibration_of_another_sensor(rig, tmp_path):
 
 def test_stereo_calibration_that_does_not_fit_the_cameras(rig, tmp_path):
     hand, scene, calib, make = rig
-    wrong = StereoCalibration.from_rig(StereoRig(baseline_mm=4.0, camera_z_mm=-6.0), PAPER_IMAGE_HW, sensor_id="biotip-thumb")
+    wrong = StereoCalibration.from_rig(
+        StereoRig(baseline_mm=4.0, camera_z_mm=-6.0), PAPER_IMAGE_HW, sensor_id="biotip-thumb"
+    )
     wrong.save(tmp_path / "biotip" / "biotip-thumb.json")
     be = make()
     with pytest.raises(RealHandError, match=r"thumb BioTip 'biotip-thumb': cannot tare.*found only"):
@@ -311,7 +321,9 @@ def test_bus_failure_mid_run_switches_torque_off(rig):
     try:
         assert set(hand.torque().values()) == {1}
         hand.silent_instructions = {INST_SYNC_READ}  # reads time out, writes still reach the motors
-        with pytest.raises(RealHandError, match=r"reading joint positions failed on '/dev/fake-gx11'.*torque switched off"):
+        with pytest.raises(
+            RealHandError, match=r"reading joint positions failed on '/dev/fake-gx11'.*torque switched off"
+        ):
             be.read_state()
         assert set(hand.torque().values()) == {0} and be.teaching
     finally:
@@ -347,7 +359,9 @@ def test_config_validation_names_bad_values():
     with pytest.raises(ValueError, match=r"unknown keys \['pinky_tactile_left'\]; allowed: \['fixed_rgb'"):
         RealBackendConfig(cameras={**cams, "pinky_tactile_left": opencv_camera("1")}).validate()
     with pytest.raises(ValueError, match=r"real.cameras\['fixed_rgb'\].fps must be set"):
-        RealBackendConfig(cameras={**cams, "fixed_rgb": OpenCVCameraConfig(index_or_path=0, width=640, height=480)}).validate()
+        RealBackendConfig(
+            cameras={**cams, "fixed_rgb": OpenCVCameraConfig(index_or_path=0, width=640, height=480)}
+        ).validate()
     with pytest.raises(ValueError, match="sensor_ids must differ"):
         RealBackendConfig(sensor_ids={"thumb": "a", "index": "a", "middle": "b"}).validate()
     with pytest.raises(ValueError, match="goal_current_ma"):

@@ -22,8 +22,13 @@ def test_two_workers_write_what_one_process_writes(tmp_path):
     from lerobot_dextac.datasets import integrity
 
     for name, extra in (("one", []), ("two", ["--workers=2"])):
-        run = subprocess.run([*DEMOS, f"--dataset.root={tmp_path / name / 'dextac_30ml'}", *extra], capture_output=True, text=True,
-                             env=ENV, timeout=600)
+        run = subprocess.run(
+            [*DEMOS, f"--dataset.root={tmp_path / name / 'dextac_30ml'}", *extra],
+            capture_output=True,
+            text=True,
+            env=ENV,
+            timeout=600,
+        )
         assert run.returncode == 0, run.stderr[-3000:]
     roots = [tmp_path / name / "dextac_30ml" for name in ("one", "two")]
     one, two = (LeRobotDataset("local/dextac_30ml", root=r) for r in roots)
@@ -59,8 +64,18 @@ def test_workers_with_resume_is_refused(tmp_path):
 def test_video_demos_print_no_encoder_chatter(tmp_path):
     """SVT-AV1 prints about 20 info lines per stream it opens (140 per episode): quiet unless SVT_LOG asks."""
     env = {k: v for k, v in ENV.items() if k != "SVT_LOG"}
-    cmd = [sys.executable, "-m", "lerobot_dextac.scripts.demos", "--sizes=[30]", "--dataset.num_episodes=4",
-           "--seed=5", "--image_hw=[48,64]", "--max_frames=12", "--workers=2", f"--dataset.root={tmp_path / 'd'}"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "lerobot_dextac.scripts.demos",
+        "--sizes=[30]",
+        "--dataset.num_episodes=4",
+        "--seed=5",
+        "--image_hw=[48,64]",
+        "--max_frames=12",
+        "--workers=2",
+        f"--dataset.root={tmp_path / 'd'}",
+    ]
     run = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert run.returncode == 0, run.stderr[-3000:]
     assert "Svt[" not in run.stdout + run.stderr  # without SVT_LOG set: 561 lines here (checked)

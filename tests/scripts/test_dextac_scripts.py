@@ -157,7 +157,8 @@ def test_lerobot_record_cli_two_episodes(tmp_path):
     assert feats["observation.state"]["names"] == list(STATE_KEYS)
     assert {f"observation.images.{c}" for c in CAMERAS} <= set(feats)
     assert all(feats[f"observation.images.{c}"]["dtype"] == "video" for c in CAMERAS)
-    tab = ds.hf_dataset.select_columns(["episode_index", "frame_index", "timestamp", "observation.state"]).with_format("numpy")
+    columns = ["episode_index", "frame_index", "timestamp", "observation.state"]
+    tab = ds.hf_dataset.select_columns(columns).with_format("numpy")
     ep, ts, st = (np.asarray(tab[c]) for c in ("episode_index", "timestamp", "observation.state"))
     for e in (0, 1):
         rows = np.flatnonzero(ep == e)
@@ -172,8 +173,12 @@ def test_lerobot_record_cli_two_episodes(tmp_path):
     for f in FINGERS:
         assert f"{f}.force_n" in feats["action"]["names"]
     # The README's one-line follow-up: the robot's logged marker clouds joined in, frame by frame.
-    add = subprocess.run([str(BIN / "lerobot-dextac-add-markers"), str(root), "--logs", str(tmp_path / "marker_logs")],
-                         capture_output=True, text=True, timeout=240)
+    add = subprocess.run(
+        [str(BIN / "lerobot-dextac-add-markers"), str(root), "--logs", str(tmp_path / "marker_logs")],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     assert add.returncode == 0, add.stderr[-3000:]
     report = json.loads(add.stdout)
     assert report["added"] and report["frames"] == len(ep) and report["consistency"]["ok"], report
@@ -208,9 +213,17 @@ def test_record_in_process_sensor_failure_keeps_saved_episode(tmp_path, monkeypa
     cfg = RecordConfig(
         robot=GexDextacConfig(world_id="t-record-fault", fixed_camera_hw=(24, 32), tactile_hw=(24, 32)),
         teleop=GexKinestheticConfig(world_id="t-record-fault"),
-        dataset=DatasetRecordConfig(repo_id="local/fault", root=str(tmp_path / "rec"), single_task="x",
-                                    episode_time_s=1.0, reset_time_s=0, num_episodes=3, push_to_hub=False,
-                                    video=False, no_stamp=True),
+        dataset=DatasetRecordConfig(
+            repo_id="local/fault",
+            root=str(tmp_path / "rec"),
+            single_task="x",
+            episode_time_s=1.0,
+            reset_time_s=0,
+            num_episodes=3,
+            push_to_hub=False,
+            video=False,
+            no_stamp=True,
+        ),
         play_sounds=False,
     )
     with pytest.raises(sim_backend.SensorFault, match=r"middle fingertip failed: .*16 frames in a row"):
@@ -239,9 +252,19 @@ def test_record_into_root_with_other_schema_is_refused(cli_demos):
         cfg = RecordConfig(
             robot=GexDextacConfig(world_id="t-schema", fixed_camera_hw=(24, 32), tactile_hw=(24, 32)),
             teleop=GexKinestheticConfig(world_id="t-schema"),
-            dataset=DatasetRecordConfig(repo_id="local/dextac_20ml", root=str(root), single_task="x", episode_time_s=0.3,
-                                        reset_time_s=0, num_episodes=1, push_to_hub=False, video=False, no_stamp=True),
-            play_sounds=False, resume=resume,
+            dataset=DatasetRecordConfig(
+                repo_id="local/dextac_20ml",
+                root=str(root),
+                single_task="x",
+                episode_time_s=0.3,
+                reset_time_s=0,
+                num_episodes=1,
+                push_to_hub=False,
+                video=False,
+                no_stamp=True,
+            ),
+            play_sounds=False,
+            resume=resume,
         )
         with pytest.raises(err):
             record(cfg)
@@ -262,8 +285,18 @@ def test_check_sweep_names_and_ranges_are_checked():
         parse_sweep("rest_friction=0.5,3")
     with pytest.raises(ValueError, match="needs values"):
         parse_sweep("axis_tilt_deg")
-    assert {"rest_friction", "offset_lateral_mm", "offset_normal_mm", "servo_kp_scale", "goal_current_ma",
-            "controller_k_scale", "axis_tilt_deg", "marker_noise_mm", "marker_dropout", "latency_frames"} <= set(SWEEPS)
+    assert {
+        "rest_friction",
+        "offset_lateral_mm",
+        "offset_normal_mm",
+        "servo_kp_scale",
+        "goal_current_ma",
+        "controller_k_scale",
+        "axis_tilt_deg",
+        "marker_noise_mm",
+        "marker_dropout",
+        "latency_frames",
+    } <= set(SWEEPS)
     with pytest.raises(ValueError, match=r"latency_frames: \[1.5\] outside integers in \[0.0, 5.0\]"):
         parse_sweep("latency_frames=0,1.5")
     # A sweep value reaches the simulated tracker.
@@ -291,9 +324,22 @@ def test_viz_web_serves_a_viewer_for_a_remote_browser(cli_demos):
             return s.getsockname()[1]
 
     web, grpc = free_port(), free_port()
-    proc = subprocess.Popen([str(BIN / "lerobot-dextac-viz"), "--root", str(cli_demos / "dextac_20ml"), "--web",
-                             "--web-port", str(web), "--grpc-port", str(grpc)], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, env={**os.environ, "RERUN_ANALYTICS": "0"})
+    proc = subprocess.Popen(
+        [
+            str(BIN / "lerobot-dextac-viz"),
+            "--root",
+            str(cli_demos / "dextac_20ml"),
+            "--web",
+            "--web-port",
+            str(web),
+            "--grpc-port",
+            str(grpc),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env={**os.environ, "RERUN_ANALYTICS": "0"},
+    )
     try:
         page, t0 = None, time.time()
         while page is None and time.time() - t0 < 120 and proc.poll() is None:
@@ -308,5 +354,7 @@ def test_viz_web_serves_a_viewer_for_a_remote_browser(cli_demos):
         proc.terminate()
         proc.wait(timeout=30)
     time.sleep(1)
-    left = subprocess.run(["pgrep", "-f", "--", f"web-viewer-port {web}"], capture_output=True, text=True).stdout.split()
+    left = subprocess.run(
+        ["pgrep", "-f", "--", f"web-viewer-port {web}"], capture_output=True, text=True
+    ).stdout.split()
     assert not left, f"the rerun viewer outlived lerobot-dextac-viz: {left}"

@@ -89,4 +89,10 @@ def test_tracker_noise_alone_never_gives_a_cop():
 
 
 def test_cop_validity_rule():
-    assert cop_is_valid(np.array([0.0, COP_MIN_FORCE_N, 1.0, np.nan, -2.0])).tolist() == [False, True, True, False, False]
+    assert cop_is_valid(np.array([0.0, COP_MIN_FORCE_N, 1.0, np.nan, -2.0])).tolist() == [
+        False,
+        True,
+        True,
+        False,
+        False,
+    ]

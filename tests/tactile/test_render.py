@@ -54,7 +54,7 @@ def test_dot_centroids_are_subpixel_accurate(hw):
     uv = rig.project(sub, "left", hw)
     rad = int(np.ceil(4 * rig.dot_sigma_px(hw)))
     errs = []
-    for p, (u, v) in zip(sub, uv):
+    for p, (u, v) in zip(sub, uv, strict=False):
         dark = _darkness(render_stereo(p[None], rig, hw)[0], rig, "left", hw)
         x0, y0 = int(round(u)), int(round(v))
         patch = dark[y0 - rad : y0 + rad + 1, x0 - rad : x0 + rad + 1]
@@ -93,7 +93,7 @@ def test_markers_move_when_pressed():
 def test_deterministic_including_noise():
     a = render_stereo(REF, hw=(120, 160), noise_std=4.0)
     b = render_stereo(REF, hw=(120, 160), noise_std=4.0)
-    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=False))
     c = render_stereo(REF, hw=(120, 160), noise_std=4.0, rng=np.random.default_rng(7))
     assert not np.array_equal(a[0], c[0])
     clean = render_stereo(REF, hw=(120, 160))

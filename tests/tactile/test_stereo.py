@@ -136,7 +136,8 @@ def test_process_checks_images():
     with pytest.raises(RuntimeError, match="tare"):
         tracker.process(left, right)
     tracker.tare(left, right)
-    with pytest.raises(ValueError, match="thumb-01: right image is 128x96 px but the stereo calibration is for 640x480"):
+    message = "thumb-01: right image is 128x96 px but the stereo calibration is for 640x480"
+    with pytest.raises(ValueError, match=message):
         tracker.process(left, render_stereo(REF)[1])
     with pytest.raises(ValueError, match="no left image"):
         tracker.process(None, right)
@@ -172,8 +173,18 @@ def test_calibration_file_roundtrip_and_bad_files(tmp_path):
 
 def test_calibration_validation_names_the_problem():
     cal = StereoCalibration.from_rig(StereoRig.default(), HW)
-    kw = dict(sensor_id="x", image_hw=HW, k_left=cal.k_left, d_left=cal.d_left, k_right=cal.k_right,
-              d_right=cal.d_right, r=cal.r, t=cal.t, r_sensor_left=cal.r_sensor_left, t_sensor_left=cal.t_sensor_left)
+    kw = dict(
+        sensor_id="x",
+        image_hw=HW,
+        k_left=cal.k_left,
+        d_left=cal.d_left,
+        k_right=cal.k_right,
+        d_right=cal.d_right,
+        r=cal.r,
+        t=cal.t,
+        r_sensor_left=cal.r_sensor_left,
+        t_sensor_left=cal.t_sensor_left,
+    )
     with pytest.raises(StereoCalibrationError, match="baseline"):
         StereoCalibration(**{**kw, "t": cal.t / 1000.0})  # metres instead of mm
     with pytest.raises(StereoCalibrationError, match="r is not a rotation"):

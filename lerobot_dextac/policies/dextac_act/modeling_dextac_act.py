@@ -23,19 +23,23 @@ from urllib.parse import urlparse
 
 import einops
 import torch
-from torch import Tensor, nn
-
 from lerobot.policies.act.modeling_act import ACT, ACTPolicy, ACTTemporalEnsembler
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_STATE
+from torch import Tensor, nn
 
 from lerobot_dextac.features import FINGERS, FIXED_CAMERA, STEREO_SIDES
 
 from .chunk_tag import new_chunk_id, tag_chunk
 from .configuration_dextac_act import ACTION_GROUPS, DextacActConfig, image_key
 from .cpu_dtype import cpu_inference_dtype, use_cpu_bf16_autocast
-from .fast_layers import (absorb_frozen_batchnorm, drop_attention_weights, fold_frozen_batchnorm, use_cheap_mask_dropout,
-                          use_dtype_keeping_batchnorm)
+from .fast_layers import (
+    absorb_frozen_batchnorm,
+    drop_attention_weights,
+    fold_frozen_batchnorm,
+    use_cheap_mask_dropout,
+    use_dtype_keeping_batchnorm,
+)
 
 logger = logging.getLogger(__name__)
 

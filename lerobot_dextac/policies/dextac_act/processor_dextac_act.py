@@ -2,7 +2,8 @@
 trains on Δq = q_action - q_t (q_t: joint angles of the observation the chunk is predicted from).
 
 Pre:  rename -> batch -> Δq (LeRobot's RelativeActionsProcessorStep, joints only) -> CoP target mask
-      (training only) -> device -> normalize (action stats are Δq/F/CoP stats computed here from the dataset, group-pooled).
+      (training only) -> device -> normalize (action stats are Δq/F/CoP stats computed here from the dataset,
+      group-pooled).
 Post: chunk id -> unnormalize -> absolute joint positions (anchored at the chunk's observation, see
       chunk_tag) -> cpu.
 """
@@ -16,7 +17,6 @@ from typing import Any
 
 import numpy as np
 import torch
-
 from lerobot.lerobot_types import EnvTransition, TransitionKey
 from lerobot.processor import (
     AbsoluteActionsProcessorStep,
@@ -295,7 +295,13 @@ def make_dextac_act_pre_post_processors(
     )
     absolute = DextacAbsoluteJointActionsStep(enabled=config.delta_q_actions, relative_step=relative)
     return make_policy_processor_pipelines(
-        input_steps=[steps.rename_observations, steps.add_batch_dim, relative, DextacCopTargetMaskStep(),
-                     steps.to_device, steps.normalize],
+        input_steps=[
+            steps.rename_observations,
+            steps.add_batch_dim,
+            relative,
+            DextacCopTargetMaskStep(),
+            steps.to_device,
+            steps.normalize,
+        ],
         output_steps=[DextacChunkIdStep(), steps.unnormalize, absolute, steps.to_cpu],
     )

@@ -5,10 +5,9 @@ used: perturbations are what the env's tactile controller has to absorb."""
 from __future__ import annotations
 
 import torch
-from torch import Tensor
-
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import OBS_STATE
+from torch import Tensor
 
 from lerobot_dextac.features import STATE_KEYS
 

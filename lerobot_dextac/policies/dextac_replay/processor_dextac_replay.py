@@ -20,7 +20,9 @@ from .configuration_dextac_replay import DextacReplayConfig
 
 def make_dextac_replay_pre_post_processors(
     config: DextacReplayConfig, dataset_stats: dict | None = None
-) -> tuple[PolicyProcessorPipeline[dict[str, Any], dict[str, Any]], PolicyProcessorPipeline[PolicyAction, PolicyAction]]:
+) -> tuple[
+    PolicyProcessorPipeline[dict[str, Any], dict[str, Any]], PolicyProcessorPipeline[PolicyAction, PolicyAction]
+]:
     del dataset_stats  # no normalisation: the taught actions are stored in env units
     return make_policy_processor_pipelines(
         input_steps=[

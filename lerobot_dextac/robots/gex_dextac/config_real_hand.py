@@ -29,11 +29,14 @@ def side_by_side_camera(finger: str) -> str:
     return f"{finger}_tactile"
 
 
-def opencv_camera(device: str | int, hw: tuple[int, int] = PAPER_IMAGE_HW, fps: int = CAPTURE_FPS) -> OpenCVCameraConfig:
+def opencv_camera(
+    device: str | int, hw: tuple[int, int] = PAPER_IMAGE_HW, fps: int = CAPTURE_FPS
+) -> OpenCVCameraConfig:
     """LeRobot OpenCV camera config for a device path (``/dev/video2``) or index (``2`` or ``"2"``)."""
     dev = str(device)
-    return OpenCVCameraConfig(index_or_path=int(dev) if dev.isdigit() else Path(dev), fps=fps, width=hw[1],
-                              height=hw[0], warmup_s=1)
+    return OpenCVCameraConfig(
+        index_or_path=int(dev) if dev.isdigit() else Path(dev), fps=fps, width=hw[1], height=hw[0], warmup_s=1
+    )
 
 
 def default_cameras() -> dict[str, CameraConfig]:
@@ -99,7 +102,9 @@ class RealHandConfig:
             raise ValueError(f"real.cameras has unknown keys {unknown}; allowed: {allowed_camera_keys()}")
         for key, cam in self.cameras.items():
             if not isinstance(cam, CameraConfig):
-                raise ValueError(f"real.cameras[{key!r}] must be a LeRobot CameraConfig (e.g. type: opencv), got {cam!r}")
+                raise ValueError(
+                    f"real.cameras[{key!r}] must be a LeRobot CameraConfig (e.g. type: opencv), got {cam!r}"
+                )
             for attr in ("width", "height", "fps"):  # what LeRobot's RobotConfig demands of a robot's cameras
                 if getattr(cam, attr, None) is None:
                     raise ValueError(f"real.cameras[{key!r}].{attr} must be set (the BioTip tracker needs it)")

@@ -71,7 +71,7 @@ def make_bus(port: str, motor_ids=tuple(range(1, 12)), calibration: dict | None 
 
     ids = check_motor_ids(motor_ids)
     # norm_mode is required by LeRobot but unused: positions are read raw and converted here.
-    motors = {name: Motor(i, MOTOR_MODEL, MotorNormMode.DEGREES) for name, i in zip(JOINT_NAMES, ids)}
+    motors = {name: Motor(i, MOTOR_MODEL, MotorNormMode.DEGREES) for name, i in zip(JOINT_NAMES, ids, strict=False)}
     return DynamixelMotorsBus(port=port, motors=motors, calibration=calibration or {})
 
 
@@ -137,7 +137,7 @@ def load_motor_calibration(path: str | Path, motor_ids=tuple(range(1, 12))) -> d
             f"motor calibration file {str(path)!r} does not describe a GX11: missing {missing}, unexpected {extra} "
             f"(expected {list(JOINT_NAMES)})"
         )
-    for name, mid in zip(JOINT_NAMES, ids):
+    for name, mid in zip(JOINT_NAMES, ids, strict=False):
         c = calib[name]
         if c.id != mid:
             raise MotorCalibrationError(
@@ -195,7 +195,11 @@ def run_calibration(bus, input_fn=input) -> dict:
     mins, maxs = bus.record_ranges_of_motion()
     calib = {
         motor: MotorCalibration(
-            id=m.id, drive_mode=0, homing_offset=int(homings[motor]), range_min=int(mins[motor]), range_max=int(maxs[motor])
+            id=m.id,
+            drive_mode=0,
+            homing_offset=int(homings[motor]),
+            range_min=int(mins[motor]),
+            range_max=int(maxs[motor]),
         )
         for motor, m in bus.motors.items()
     }

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
 from lerobot_dextac.features import DEFAULT_IMAGE_HW, FINGERS, FIXED_CAMERA, JOINT_NAMES
 from lerobot_dextac.lerobot_compat import release_port_lock, set_port_baudrate
 from lerobot_dextac.robots.gex_dextac.backend import FingertipFrame, HandState
@@ -87,7 +88,9 @@ def describe_hardware_error(bits: int) -> str:
 def _unplugged(err: BaseException) -> bool:
     """The serial adapter itself is gone (pyserial raises OSError / SerialException on a vanished tty)."""
     while err is not None:
-        if (isinstance(err, OSError) and not isinstance(err, ConnectionError)) or type(err).__name__ == "SerialException":
+        if (isinstance(err, OSError) and not isinstance(err, ConnectionError)) or type(
+            err
+        ).__name__ == "SerialException":
             return True
         err = err.__cause__ or err.__context__
     return False
@@ -128,7 +131,9 @@ class _Fingertip:
 
         name = f"{self.finger} BioTip {self.sensor_id!r}"
         if "side_by_side" in self.cameras:
-            return split_side_by_side(_read_frame(self.cameras["side_by_side"], f"{name} side-by-side camera", timeout_ms))
+            return split_side_by_side(
+                _read_frame(self.cameras["side_by_side"], f"{name} side-by-side camera", timeout_ms)
+            )
         return (
             _read_frame(self.cameras["left"], f"{name} left camera", timeout_ms),
             _read_frame(self.cameras["right"], f"{name} right camera", timeout_ms),
@@ -196,7 +201,7 @@ class RealHandBackend:
                 missing = self._silent_motors()
                 raise RealHandError(
                     f"GX11 on {self.config.port!r}: motor check failed; not answering: {missing or 'see below'} "
-                    f"(configured joint: ID {dict(zip(JOINT_NAMES, self.config.motor_ids))}):\n{err}"
+                    f"(configured joint: ID {dict(zip(JOINT_NAMES, self.config.motor_ids, strict=False))}):\n{err}"
                 ) from err
             except ConnectionError as err:
                 cause = err.__cause__ if err.__cause__ is not None else err
@@ -217,7 +222,8 @@ class RealHandBackend:
             if not self.is_calibrated:
                 logger.warning(
                     "GX11: no motor calibration at %s: motors connected with torque off, cameras not opened; run "
-                    "`lerobot-calibrate --robot.type=gex_dextac --robot.backend=real`", path,
+                    "`lerobot-calibrate --robot.type=gex_dextac --robot.backend=real`",
+                    path,
                 )
                 self._teaching = True
                 return
@@ -324,7 +330,7 @@ class RealHandBackend:
     def _silent_motors(self) -> list[str]:
         """The joints that do not answer a ping now (after a failed transfer)."""
         silent = []
-        for name, i in zip(JOINT_NAMES, self.config.motor_ids):
+        for name, i in zip(JOINT_NAMES, self.config.motor_ids, strict=False):
             try:
                 if self.bus.ping(i, num_retry=1) is None:
                     silent.append(f"{name} (ID {i})")
@@ -348,19 +354,27 @@ class RealHandBackend:
             raise
         except Exception as err:
             if _unplugged(err):
-                cause = (f"the serial adapter stopped responding ({err}): the USB cable or U2D2 was unplugged "
-                         f"or lost power; reconnect it and check `lerobot-find-port`")
+                cause = (
+                    f"the serial adapter stopped responding ({err}): the USB cable or U2D2 was unplugged "
+                    f"or lost power; reconnect it and check `lerobot-find-port`"
+                )
             elif isinstance(err, ConnectionError):
                 silent = self._silent_motors()
-                cause = (f"{' '.join(str(err).split())}; not answering: {silent}: check their cables and the daisy "
-                         f"chain behind them" if silent else
-                         f"{' '.join(str(err).split())} ({self.config.bus_retries + 1} tries; every motor answers a "
-                         f"ping now: noise on the line? check the cable and its shielding)")
+                cause = (
+                    f"{' '.join(str(err).split())}; not answering: {silent}: check their cables and the daisy "
+                    f"chain behind them"
+                    if silent
+                    else f"{' '.join(str(err).split())} ({self.config.bus_retries + 1} tries; every motor answers a "
+                    f"ping now: noise on the line? check the cable and its shielding)"
+                )
             else:
                 cause = str(err)
             unreached = self._torque_off_quietly()
-            safety = ("torque switched off" if not unreached else
-                      f"torque could NOT be switched off on {unreached}: they hold their last goal; cut the hand's power")
+            safety = (
+                "torque switched off"
+                if not unreached
+                else f"torque could NOT be switched off on {unreached}: they hold their last goal; cut the hand's power"
+            )
             raise RealHandError(f"GX11 {what} failed on {self.config.port!r}: {cause} ({safety})") from err
 
     # ---- modes -------------------------------------------------------------------------------
@@ -402,7 +416,9 @@ class RealHandBackend:
             status = self.bus.sync_read("Hardware_Error_Status", normalize=False, num_retry=self.config.bus_retries)
             bad = {n: v for n, v in status.items() if v}
             if bad:
-                what = "; ".join(f"{n} (ID {self.bus.motors[n].id}): {describe_hardware_error(v)}" for n, v in bad.items())
+                what = "; ".join(
+                    f"{n} (ID {self.bus.motors[n].id}): {describe_hardware_error(v)}" for n, v in bad.items()
+                )
                 raise RealHandError(
                     f"GX11 motor hardware error: {what}. The motor switched its torque off; remove the load (or let it "
                     f"cool), then power-cycle the hand (or reboot the motor) before reconnecting. Torque switched off."
@@ -468,7 +484,9 @@ class RealHandBackend:
         lo, hi = self.joint_limits()
         ticks = motors.rad_to_ticks(np.clip(q, lo, hi), self._directions)
         with self._hardware("commanding joints"):
-            self.bus.sync_write("Goal_Position", {n: int(t) for n, t in zip(JOINT_NAMES, ticks)}, normalize=False)
+            self.bus.sync_write(
+                "Goal_Position", {n: int(t) for n, t in zip(JOINT_NAMES, ticks, strict=False)}, normalize=False
+            )
 
     def tactile_parameters(self) -> dict:
         """What the force/CoP readout uses now (as the simulated hand's): reference clouds P_i(0) captured at
@@ -478,12 +496,19 @@ class RealHandBackend:
 
         gains = {f: float(tip.tracker.calib.force_gain_n_per_mm) for f, tip in self.fingertips.items()}
         thr = {tip.tracker.cfg.press_threshold_mm for tip in self.fingertips.values()} - {None}
-        return {"reference_mm": {f: np.asarray(tip.tracker.reference_mm, dtype=np.float64).copy()
-                                 for f, tip in self.fingertips.items() if tip.tracker.reference_mm is not None},
-                "force_gain_n_per_mm": (gains if len(set(gains.values())) > 1 else
-                                        next(iter(gains.values()), biotip.FORCE_GAIN_N_PER_MM)),
-                "press_threshold_mm": float(thr.pop()) if thr else biotip.PRESS_THRESHOLD_MM,
-                "min_contact_markers": biotip.MIN_CONTACT_MARKERS, "cop_min_force_n": biotip.COP_MIN_FORCE_N}
+        return {
+            "reference_mm": {
+                f: np.asarray(tip.tracker.reference_mm, dtype=np.float64).copy()
+                for f, tip in self.fingertips.items()
+                if tip.tracker.reference_mm is not None
+            },
+            "force_gain_n_per_mm": (
+                gains if len(set(gains.values())) > 1 else next(iter(gains.values()), biotip.FORCE_GAIN_N_PER_MM)
+            ),
+            "press_threshold_mm": float(thr.pop()) if thr else biotip.PRESS_THRESHOLD_MM,
+            "min_contact_markers": biotip.MIN_CONTACT_MARKERS,
+            "cop_min_force_n": biotip.COP_MIN_FORCE_N,
+        }
 
     def retare(self) -> None:
         """Capture new reference clouds P_i(0) (gel untouched)."""

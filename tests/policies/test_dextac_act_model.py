@@ -240,28 +240,61 @@ def test_checkpoint_reload_gives_identical_actions(dextac_dataset, tmp_path):
     assert not torch.allclose(got[..., JOINT_SLICE], torch.zeros_like(got[..., JOINT_SLICE]))
 
 
-def test_imagenet_weights_used_only_from_local_cache(tmp_path, monkeypatch, caplog):
+def test_imagenet_weights_from_the_cache_or_downloaded_unless_offline(tmp_path, monkeypatch, caplog):
+    """Stock ACT's behaviour: torchvision fetches the weights into the torch cache; offline (HF_HUB_OFFLINE),
+    with downloads turned off, or when the download fails, the backbone keeps its random init. The download
+    itself is mocked: tests never reach the network."""
     import logging
+    import urllib.error
 
     import torchvision
 
     from lerobot_dextac.policies.dextac_act.modeling_dextac_act import (
         cached_backbone_weights_path,
-        load_cached_backbone_weights,
+        load_backbone_weights,
     )
 
     monkeypatch.setattr(torch.hub, "get_dir", lambda: str(tmp_path))
     weights = "ResNet18_Weights.IMAGENET1K_V1"
+    published = torchvision.models.resnet18(weights=None)
+    calls = []
+
+    def fake_download(url, *args, **kwargs):
+        calls.append(url)
+        return published.state_dict()
+
+    import torchvision.models._api as weights_api  # where WeightsEnum.get_state_dict looks the download up
+
+    monkeypatch.setattr(weights_api, "load_state_dict_from_url", fake_download)
     target = torchvision.models.resnet18(weights=None)
+
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     with caplog.at_level(logging.INFO):
-        assert not load_cached_backbone_weights(target, weights)  # not cached: no download, random init
-    assert "not in the local torch cache" in caplog.text
+        assert not load_backbone_weights(target, weights)
+    assert calls == [] and "HF_HUB_OFFLINE is set" in caplog.text and "IMAGENET1K_V1" in caplog.text
+
+    monkeypatch.delenv("HF_HUB_OFFLINE")
+    assert not load_backbone_weights(target, weights, download=False) and calls == []
+    with caplog.at_level(logging.INFO):
+        assert load_backbone_weights(target, weights)
+    assert calls == [torchvision.models.get_weight(weights).url] and "downloaded to" in caplog.text
+    torch.testing.assert_close(target.conv1.weight, published.conv1.weight)
+
+    def no_network(url, *args, **kwargs):
+        raise urllib.error.URLError("no route to host")
+
+    monkeypatch.setattr(weights_api, "load_state_dict_from_url", no_network)
+    with caplog.at_level(logging.WARNING):
+        assert not load_backbone_weights(torchvision.models.resnet18(weights=None), weights)
+    assert "downloading ResNet18_Weights.IMAGENET1K_V1 failed" in caplog.text
+
     cached = torchvision.models.resnet18(weights=None)
     path = cached_backbone_weights_path(weights)
-    path.parent.mkdir(parents=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
     torch.save(cached.state_dict(), path)
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")  # the cache needs no network
     with caplog.at_level(logging.INFO):
-        assert load_cached_backbone_weights(target, weights)
+        assert load_backbone_weights(target, weights)
     assert "initialized from cached" in caplog.text
     torch.testing.assert_close(target.conv1.weight, cached.conv1.weight)
 

@@ -102,8 +102,10 @@ class DextacActConfig(ACTConfig):
     dim_model: int = 256
     chunk_size: int = 100
     n_action_steps: int = 100
-    # Used only when already in the local torch cache (there is no network): see modeling.
+    # The paper's ImageNet ResNet-18: from the local torch cache, else downloaded there by torchvision as
+    # stock ACT does, unless HF_HUB_OFFLINE is set or download_backbone_weights is false (then random init).
     pretrained_backbone_weights: str | None = "ResNet18_Weights.IMAGENET1K_V1"
+    download_backbone_weights: bool = True
 
     # Paper: Adam, lr 1e-4 (backbone included).
     optimizer_lr: float = 1e-4

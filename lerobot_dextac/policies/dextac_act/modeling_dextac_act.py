@@ -54,26 +54,46 @@ def cached_backbone_weights_path(weights_name: str) -> Path:
     return Path(torch.hub.get_dir()) / "checkpoints" / os.path.basename(urlparse(weights.url).path)
 
 
-def load_cached_backbone_weights(backbone: nn.Module, weights_name: str | None) -> bool:
-    """Load ImageNet weights into ``backbone`` only if already in the local torch cache (never
-    downloads). Logs one line either way. Returns whether weights were loaded."""
+# The one command that puts the paper's backbone into the torch cache (torchvision downloads it there).
+BACKBONE_CACHE_COMMAND = "python -c \"import torchvision; torchvision.models.resnet18(weights='IMAGENET1K_V1')\""
+
+
+def hub_offline() -> bool:
+    """Whether the user asked for no downloads: HF_HUB_OFFLINE, as LeRobot and huggingface_hub read it."""
+    return os.environ.get("HF_HUB_OFFLINE", "").strip().upper() in ("1", "ON", "YES", "TRUE")
+
+
+def load_backbone_weights(backbone: nn.Module, weights_name: str | None, download: bool = True) -> bool:
+    """Load ImageNet weights into ``backbone``: from the local torch cache, else (with ``download`` and not
+    offline) through torchvision's own download into that cache, as stock ACT does. Offline, or if the
+    download fails, the backbone keeps its random init and one warning says how to cache the weights.
+    Logs one line either way. Returns whether weights were loaded."""
     if weights_name is None:
         logger.info("dextac_act: backbone starts from random init (pretrained_backbone_weights=None)")
         return False
     path = cached_backbone_weights_path(weights_name)
-    if not path.is_file():
-        logger.warning(
-            "dextac_act: %s not in the local torch cache (%s): backbone starts from random init "
-            "(nothing is downloaded)",
-            weights_name,
-            path,
-        )
+    if path.is_file():
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        source = f"cached {weights_name} ({path})"
+    elif download and not hub_offline():
+        import torchvision
+
+        try:
+            state = torchvision.models.get_weight(weights_name).get_state_dict(progress=False, check_hash=True)
+        except Exception as err:  # noqa: BLE001 - no network, a proxy, a truncated file: train from scratch
+            logger.warning("dextac_act: downloading %s failed (%s: %s): backbone starts from random init; "
+                           "to cache it: %s", weights_name, type(err).__name__, err, BACKBONE_CACHE_COMMAND)
+            return False
+        source = f"{weights_name}, downloaded to {path}"
+    else:
+        why = "HF_HUB_OFFLINE is set" if download else "download_backbone_weights=false"
+        logger.warning("dextac_act: %s not in the local torch cache (%s) and %s: backbone starts from random "
+                       "init; to cache it: %s", weights_name, path, why, BACKBONE_CACHE_COMMAND)
         return False
-    state = torch.load(path, map_location="cpu", weights_only=True)
     missing, _unexpected = backbone.load_state_dict(state, strict=False)  # fc.* is unexpected: dropped
     if missing:
-        raise RuntimeError(f"cached backbone weights {path} lack {missing}")
-    logger.info("dextac_act: backbone initialized from cached %s (%s)", weights_name, path)
+        raise RuntimeError(f"backbone weights {source} lack {missing}")
+    logger.info("dextac_act: backbone initialized from %s", source)
     return True
 
 
@@ -121,14 +141,15 @@ class DextacAct(ACT):
     """ACT network with batched cameras, camera embeddings and a joint-angle state token."""
 
     def __init__(self, config: DextacActConfig):
-        # Build ACT without letting torchvision fetch weights; cached ones are loaded below.
+        # Build ACT without torchvision's weights; load_backbone_weights loads (or fetches) them below.
         weights_name = config.pretrained_backbone_weights
         config.pretrained_backbone_weights = None
         try:
             super().__init__(config)
         finally:
             config.pretrained_backbone_weights = weights_name
-        self.backbone_pretrained = load_cached_backbone_weights(self.backbone, weights_name)
+        self.backbone_pretrained = load_backbone_weights(self.backbone, weights_name,
+                                                         download=config.download_backbone_weights)
         use_dtype_keeping_batchnorm(self.backbone)
         absorb_frozen_batchnorm(self.backbone)
         drop_attention_weights(self)
@@ -441,5 +462,5 @@ __all__ = [
     "DextacActionScheduler",
     "DextacCameraEmbedding",
     "fold_frozen_batchnorm",
-    "load_cached_backbone_weights",
+    "load_backbone_weights",
 ]

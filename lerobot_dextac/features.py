@@ -11,6 +11,7 @@ Frames and units:
 
 from __future__ import annotations
 
+N_MARKERS = 415  # markers per BioTip (GelStereo BioTip: a 415-point tactile cloud); marker i is the same everywhere
 JOINT_NAMES: tuple[str, ...] = tuple(f"joint{i}" for i in range(1, 12))
 FINGERS: tuple[str, ...] = ("thumb", "index", "middle")
 FINGER_JOINTS: dict[str, tuple[str, ...]] = {

@@ -15,7 +15,7 @@ HW = (24, 32)
 def test_demonstrations_are_bit_identical_per_seed(tmp_path):
     from lerobot.datasets import LeRobotDataset
 
-    from lerobot_dextac.scripts.demos import record_size
+    from lerobot_dextac.recording.demos import record_size
 
     frames = []
     for name, seed in (("a", 5), ("b", 5), ("c", 6)):

@@ -29,7 +29,7 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 assert "gex_dextac" in RobotConfig.get_known_choices() and "gex_kinesthetic" in TeleoperatorConfig.get_known_choices()
 assert "dextac_act" in PreTrainedConfig.get_known_choices() and "dextac_syringe" in EnvConfig.get_known_choices()
-from lerobot_dextac.scripts.demos import record_size
+from lerobot_dextac.recording.demos import record_size
 summary = record_size(30, 1, {root!r}, "local/wheel_check", image_hw=(16, 16), max_frames=4)
 assert summary["frames"] == 4, summary
 from lerobot_dextac.experiments.suite import _config_dir

@@ -38,7 +38,7 @@ def add_demos_bench_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _simulation_only(episodes: int, seed: int, image_hw, max_frames: int) -> int:
     """The recording loop with nothing written: frames simulated."""
-    from lerobot_dextac.scripts.demos import demo_frames, teaching_rig
+    from lerobot_dextac.recording.demos import demo_frames, teaching_rig
 
     robot, teleop = teaching_rig(30, seed, "open", image_hw)
     frames = 0
@@ -63,7 +63,7 @@ def _cpu_s() -> float:
 
 def run_demos_bench(args) -> dict:
     from lerobot_dextac.features import DEFAULT_IMAGE_HW, FPS
-    from lerobot_dextac.scripts.demos import DemosDatasetConfig, DemosVideoEncoderConfig, record_size
+    from lerobot_dextac.recording.demos import DemosDatasetConfig, DemosVideoEncoderConfig, record_size
 
     n, seed = args.demos_episodes, args.demos_first_seed
     out: dict = {"demos.setup": f"{n} demonstrations per setting, 30 mL, seeds {seed}-{seed + n - 1}, "

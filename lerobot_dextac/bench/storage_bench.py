@@ -59,7 +59,7 @@ def _float32_cloud_layout():
     """lerobot-dextac-demos storing marker clouds as before the 10 um steps (float32 absolute positions, a
     lost marker at P_i(0)): the baseline "a tenth of today's size" is measured against. Bench only."""
     from lerobot_dextac.datasets import schema
-    from lerobot_dextac.scripts import demos
+    from lerobot_dextac.recording import demos
 
     new_features = schema.marker_features
 
@@ -130,7 +130,7 @@ def run_storage_bench(args) -> dict:
     from lerobot.datasets import LeRobotDataset
 
     from lerobot_dextac.bench.cli_bench import _train_once
-    from lerobot_dextac.scripts.demos import record_size
+    from lerobot_dextac.recording.demos import record_size
 
     keep = Path(args.storage_keep) if args.storage_keep else None
     tmp = Path(tempfile.mkdtemp(prefix="dextac_storage_"))

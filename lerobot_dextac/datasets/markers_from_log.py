@@ -1,7 +1,7 @@
 """Add the robot's logged marker clouds to a dataset recorded with stock ``lerobot-record``.
 
 Each episode of the dataset is a run of consecutive ``get_observation()`` calls of the robot, so it is a
-run of consecutive rows in one of the robot's marker-log sessions (:mod:`..robots.gex_dextac.marker_log`)
+run of consecutive rows in one of the robot's marker-log sessions (:mod:`lerobot_dextac.marker_log`)
 whose float32 state equals the episode's ``observation.state`` row for row, exactly. Episodes are looked
 up in recording order; rows from the reset phases (observed, not recorded) are skipped. An episode found
 in no log is an error naming it: no dataset gets a partial set of clouds.
@@ -30,7 +30,7 @@ from lerobot_dextac.datasets.schema import (
     write_biotip_meta,
 )
 from lerobot_dextac.features import COP_VALID_KEY, FINGERS, marker_cloud_key, marker_valid_key
-from lerobot_dextac.robots.gex_dextac.marker_log import find_sessions, read_session
+from lerobot_dextac.marker_log import find_sessions, read_session
 from lerobot_dextac.tactile.biotip import dome_markers
 
 logger = logging.getLogger(__name__)

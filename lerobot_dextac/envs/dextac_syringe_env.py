@@ -153,7 +153,7 @@ class DextacSyringeEnv(gym.Env):
             )
         if self._ended:
             raise RuntimeError("episode has ended; call reset()")
-        from lerobot_dextac.sim.episodes import apply_action
+        from lerobot_dextac.rollouts.episodes import apply_action
 
         # NaN in the action is not an error: the controller holds/falls back per finger and logs it.
         step = apply_action(self.sim, self.controller, a)

@@ -26,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-check", action="store_true", help="skip recomputing force/CoP from the added clouds")
     args = p.parse_args(argv)
     from lerobot_dextac.datasets.markers_from_log import MarkerLogError, add_markers_from_logs
-    from lerobot_dextac.robots.gex_dextac.marker_log import log_root
+    from lerobot_dextac.marker_log import log_root
 
     logs = args.logs or [log_root()]
     try:

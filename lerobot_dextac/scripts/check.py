@@ -129,7 +129,7 @@ def check_one(
 ) -> dict:
     """Rows (a)-(e) of one size and seed: each row's outcome record."""
     from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
-    from lerobot_dextac.sim.episodes import replay_episode, run_teacher_episode
+    from lerobot_dextac.rollouts.episodes import replay_episode, run_teacher_episode
     from lerobot_dextac.sim.world import SimConfig
 
     sim_overrides, controller_overrides = sim_overrides or {}, controller_overrides or {}

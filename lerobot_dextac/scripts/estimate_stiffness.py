@@ -20,7 +20,8 @@ import numpy as np
 
 def _one(job: tuple[int, int]) -> dict:
     from lerobot_dextac.controller.kinematics import HandKinematics
-    from lerobot_dextac.controller.stiffness_estimate import fit_kp_scale, sim_samples
+    from lerobot_dextac.controller.stiffness_estimate import fit_kp_scale
+    from lerobot_dextac.rollouts.stiffness_samples import sim_samples
     from lerobot_dextac.servo import ServoSettings
 
     size_ml, seed = job

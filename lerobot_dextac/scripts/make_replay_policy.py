@@ -20,7 +20,7 @@ def make_replay_checkpoint(syringe_ml: int, seed: int, out: str | Path, start: s
     from lerobot_dextac.policies.dextac_replay.configuration_dextac_replay import DextacReplayConfig
     from lerobot_dextac.policies.dextac_replay.modeling_dextac_replay import DextacReplayPolicy
     from lerobot_dextac.policies.dextac_replay.processor_dextac_replay import make_dextac_replay_pre_post_processors
-    from lerobot_dextac.sim.episodes import run_teacher_episode
+    from lerobot_dextac.rollouts.episodes import run_teacher_episode
     from lerobot_dextac.sim.world import SimConfig
 
     demo = run_teacher_episode(SimConfig(syringe_ml=syringe_ml, seed=seed, start=start, render_images=False))

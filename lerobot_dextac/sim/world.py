@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from lerobot_dextac.features import FINGERS, JOINT_NAMES
-from lerobot_dextac.robots.gex_dextac.backend import FingertipFrame, HandState
+from lerobot_dextac.hand_state import FingertipFrame, HandState
 from lerobot_dextac.servo import ServoSettings
 from lerobot_dextac.sim.marker_tracking import MarkerTracker, MarkerTrackingSettings
 from lerobot_dextac.sim.outcome import OutcomeMonitor

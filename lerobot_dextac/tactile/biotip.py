@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-N_MARKERS = 415
+from lerobot_dextac.features import N_MARKERS  # noqa: F401 (415 markers: part of the dataset contract)
+
 DOME_RADIUS_MM = 10.0
 # Half-angle of the gel cap, measured from +z: the markers cover the apex and the pad-side flanks.
 DOME_HALF_ANGLE_DEG = 80.0

@@ -242,8 +242,8 @@ def test_ctrl_c_keeps_completed_episodes(tmp_path, monkeypatch, where):
     from lerobot.datasets import LeRobotDataset
 
     from lerobot_dextac.datasets import integrity
+    from lerobot_dextac.recording.demos import record_size
     from lerobot_dextac.robots.gex_dextac import sim_backend
-    from lerobot_dextac.scripts.demos import record_size
 
     real_step, real_finalize = sim_backend.SimHandBackend.teach_step, LeRobotDataset.finalize
     state = {"finalized": 0}

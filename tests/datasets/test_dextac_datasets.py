@@ -30,7 +30,7 @@ FRAMES = 24
 @pytest.fixture(scope="module")
 def demo_root(tmp_path_factory):
     """Two short demonstrations starting grasped (contact from the first frame)."""
-    from lerobot_dextac.scripts.demos import record_size
+    from lerobot_dextac.recording.demos import record_size
 
     root = tmp_path_factory.mktemp("demos") / "dextac_30ml"
     summary = record_size(30, 2, root, "local/dextac_30ml", start="grasped", image_hw=HW, seed=3, max_frames=FRAMES)
@@ -204,7 +204,7 @@ def test_sample_filter_keeps_frames_with_half_degree_change(demo_root, tmp_path)
 def test_root_with_other_schema_is_refused_and_left_intact(demo_root):
     from lerobot.datasets import LeRobotDataset
 
-    from lerobot_dextac.scripts.demos import record_size
+    from lerobot_dextac.recording.demos import record_size
 
     before = json.loads((demo_root / "meta" / "info.json").read_text())
     with pytest.raises(schema.SchemaMismatch, match="different schema"):
@@ -225,7 +225,7 @@ def test_check_root_on_foreign_folder(tmp_path):
 def test_sensor_failure_mid_episode_keeps_saved_episodes(tmp_path, monkeypatch):
     from lerobot.datasets import LeRobotDataset
 
-    from lerobot_dextac.scripts.demos import record_size
+    from lerobot_dextac.recording.demos import record_size
 
     real_step = sim_backend.SimHandBackend.teach_step
 

@@ -24,7 +24,7 @@ def _doctor(root: Path) -> list[str]:
 
 
 def test_doctor_finds_no_outlier_in_state_or_action(tmp_path):
-    from lerobot_dextac.scripts.demos import record_size
+    from lerobot_dextac.recording.demos import record_size
 
     root = tmp_path / "dextac_30ml"
     # Full demonstrations from the open hand (contact comes and goes), seeds of the report range.

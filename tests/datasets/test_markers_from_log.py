@@ -9,7 +9,7 @@ import pytest
 from lerobot_dextac.datasets.markers_from_log import MarkerLogError, add_markers_from_logs
 from lerobot_dextac.datasets.schema import MARKER_STEP_MM, decode_marker_cloud, read_biotip_meta
 from lerobot_dextac.features import FINGERS, STATE_KEYS, marker_cloud_key, marker_valid_key
-from lerobot_dextac.robots.gex_dextac.marker_log import MarkerLogWriter, read_session
+from lerobot_dextac.marker_log import MarkerLogWriter, read_session
 from lerobot_dextac.tactile.biotip import N_MARKERS, dome_markers
 
 FEATURES = {

@@ -54,7 +54,7 @@ def test_integrity_check_finds_dropped_video_frames_and_the_demos_drop_none(tmp_
     # fast_episode_writes) drops frames once its 30-frame queues are full, and the integrity check names
     # them; lerobot-dextac-demos' writer drops none.
     from lerobot_dextac.datasets.integrity import check_dataset
-    from lerobot_dextac.scripts.demos import DemosVideoEncoderConfig, record_size
+    from lerobot_dextac.recording.demos import DemosVideoEncoderConfig, record_size
 
     kwargs = dict(size_ml=30, episodes=1, repo_id="local/drops", image_hw=(48, 64), seed=3, start="grasped",
                   max_frames=40, use_videos=True, streaming_encoding=True, rgb_encoder=DemosVideoEncoderConfig(),

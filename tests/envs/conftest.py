@@ -13,7 +13,7 @@ HW = (24, 32)  # (height, width) of every camera in these tests: rendering cost 
 
 @pytest.fixture(scope="session")
 def demo():
-    from lerobot_dextac.sim.episodes import run_teacher_episode
+    from lerobot_dextac.rollouts.episodes import run_teacher_episode
     from lerobot_dextac.sim.world import SimConfig
 
     result = run_teacher_episode(SimConfig(syringe_ml=30, seed=0, render_images=False))

@@ -192,7 +192,7 @@ def test_unseeded_resets_count_up_from_the_config_seed(make_env):
 def test_episode_equals_replay_and_info_carries_outcome(make_env, demo, tmp_path, mode):
     """The env drives the hand exactly like replay_episode (the same helper), and its last info, reward
     and outcome record report that episode's outcome."""
-    from lerobot_dextac.sim.episodes import replay_episode
+    from lerobot_dextac.rollouts.episodes import replay_episode
     from lerobot_dextac.sim.world import SimConfig
 
     seed = 4

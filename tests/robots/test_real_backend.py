@@ -12,8 +12,8 @@ from real_rig import REF, RIG
 from real_rig import set_joint_angles as _set_joint_angles
 
 from lerobot_dextac.features import DEFAULT_IMAGE_HW, FINGERS, JOINT_NAMES, PAPER_IMAGE_HW
+from lerobot_dextac.hand_state import HandState
 from lerobot_dextac.robots.gex_dextac import motors
-from lerobot_dextac.robots.gex_dextac.backend import HandState
 from lerobot_dextac.robots.gex_dextac.config_real_hand import default_cameras, opencv_camera
 from lerobot_dextac.robots.gex_dextac.real_backend import RealBackendConfig, RealHandBackend, RealHandError
 from lerobot_dextac.servo import ServoSettings

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_dextac.scripts.demos import parse_config
+from lerobot_dextac.recording.demos import parse_config
 
 
 def test_dataset_flags_are_lerobot_records(tmp_path):

@@ -5,7 +5,7 @@ import json
 
 import pyarrow.parquet as pq
 
-from lerobot_dextac.scripts.demos import record_size
+from lerobot_dextac.recording.demos import record_size
 
 
 def _tables(root):
@@ -34,7 +34,7 @@ def test_fast_episode_writes_write_lerobots_files(tmp_path):
 def test_fast_episode_writes_keep_lerobots_streamed_video_and_stats(tmp_path):
     # Video, encoded while recording: LeRobot's encoder threads compute each camera's image stats frame by
     # frame; within fast_episode_writes they count pixel values instead (datasets/pixel_stats.py).
-    from lerobot_dextac.scripts.demos import DemosVideoEncoderConfig
+    from lerobot_dextac.recording.demos import DemosVideoEncoderConfig
 
     kwargs = dict(size_ml=30, episodes=2, repo_id="local/fast", image_hw=(48, 64), seed=3, start="grasped",
                   max_frames=8, use_videos=True, streaming_encoding=True, rgb_encoder=DemosVideoEncoderConfig(),

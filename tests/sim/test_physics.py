@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from lerobot_dextac.rollouts.episodes import replay_episode, run_teacher_episode
 from lerobot_dextac.scripts.check import check_one
 from lerobot_dextac.servo import ServoSettings
-from lerobot_dextac.sim.episodes import replay_episode, run_teacher_episode
 from lerobot_dextac.sim.outcome import SUCCESS
 from lerobot_dextac.sim.syringe import syringe_spec
 from lerobot_dextac.sim.world import SimConfig

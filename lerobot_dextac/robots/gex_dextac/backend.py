@@ -7,37 +7,11 @@ the fingertip sensor frame (see :mod:`lerobot_dextac.features`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
-
-@dataclass
-class FingertipFrame:
-    """One BioTip sensor in one control step."""
-
-    markers_mm: np.ndarray  # (415, 3) current marker cloud P_i(t), sensor frame, NaN where lost
-    force_n: float  # eq. (3) scaled to newtons, compressive >= 0
-    cop_mm: np.ndarray  # (2,) eq. (4) xy, sensor frame
-    images: dict[str, np.ndarray] = field(default_factory=dict)  # {"left": HxWx3, "right": HxWx3} uint8
-    healthy: bool = True  # False when most markers are lost or the cameras stopped delivering
-
-    @property
-    def cop_valid(self) -> bool:
-        """Whether ``cop_mm`` is a measured contact location (tactile.biotip.cop_is_valid on the force)."""
-        from lerobot_dextac.tactile.biotip import cop_is_valid
-
-        return bool(cop_is_valid(self.force_n))
-
-
-@dataclass
-class HandState:
-    """Everything one observation needs, read at one instant."""
-
-    joints_rad: np.ndarray  # (11,) GX11 joint order
-    fingertips: dict[str, FingertipFrame]  # keyed by finger name (thumb, index, middle)
-    fixed_rgb: np.ndarray | None = None  # HxWx3 uint8 of the fixed camera beside the hand
+from lerobot_dextac.hand_state import FingertipFrame, HandState  # noqa: F401 (the interface's data types)
 
 
 class HandBackend(Protocol):

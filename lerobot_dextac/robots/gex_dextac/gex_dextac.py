@@ -172,7 +172,7 @@ class GexDextac(Robot):
         return real_backend.RealHandBackend(real_backend.RealBackendConfig(**wiring, **shared), cameras=self.cameras)
 
     def _open_marker_log(self, params: dict) -> None:
-        from lerobot_dextac.robots.gex_dextac import marker_log
+        from lerobot_dextac import marker_log
 
         cfg = self.config
         header = {"robot": self.name, "robot_id": self.id, "backend": cfg.backend, "mode": cfg.mode,

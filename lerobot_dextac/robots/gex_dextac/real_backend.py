@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_dextac.features import DEFAULT_IMAGE_HW, FINGERS, FIXED_CAMERA, JOINT_NAMES
+from lerobot_dextac.hand_state import FingertipFrame, HandState
 from lerobot_dextac.lerobot_compat import release_port_lock, set_port_baudrate
-from lerobot_dextac.robots.gex_dextac.backend import FingertipFrame, HandState
 from lerobot_dextac.robots.gex_dextac.config_real_hand import RealHandConfig
 from lerobot_dextac.servo import ServoSettings
 

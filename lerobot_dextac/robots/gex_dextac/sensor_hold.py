@@ -14,7 +14,7 @@ import logging
 import numpy as np
 
 from lerobot_dextac.features import FINGERS, STEREO_SIDES
-from lerobot_dextac.robots.gex_dextac.backend import FingertipFrame, HandState
+from lerobot_dextac.hand_state import FingertipFrame, HandState
 
 logger = logging.getLogger(__name__)
 

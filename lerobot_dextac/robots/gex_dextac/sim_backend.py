@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lerobot_dextac.features import FINGERS
-from lerobot_dextac.robots.gex_dextac.backend import FingertipFrame, HandState
+from lerobot_dextac.hand_state import FingertipFrame, HandState
 from lerobot_dextac.servo import ServoSettings
 
 logger = logging.getLogger(__name__)

@@ -26,8 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_dextac.features import FINGERS, STATE_KEYS
-from lerobot_dextac.tactile.biotip import N_MARKERS
+from lerobot_dextac.features import FINGERS, N_MARKERS, STATE_KEYS
 
 FORMAT = "lerobot_dextac.marker_log/1"
 ROW = np.dtype([("state", "<f4", (len(STATE_KEYS),)), ("markers_mm", "<f4", (len(FINGERS), N_MARKERS, 3))])

@@ -312,11 +312,14 @@ class DextacActPolicy(ACTPolicy):
         batch = self._model_batch(batch)
         actions_hat, (mu, log_sigma_x2) = self.model(batch)
         abs_err = (actions_hat - batch[ACTION]).abs()  # (B, chunk, 20), normalized units
-        counted = (~batch["action_is_pad"]).unsqueeze(-1).expand_as(abs_err)
+        frames = (~batch["action_is_pad"]).unsqueeze(-1).expand_as(abs_err)
+        counted = frames
         if TARGET_MASK_KEY in batch:  # absent only with processors saved before the mask existed
             counted = counted & batch[TARGET_MASK_KEY].to(counted.device)
-        counted = counted.to(abs_err.dtype)
-        per_dim = (abs_err * counted).sum(dim=(0, 1)) / counted.sum(dim=(0, 1)).clamp_min(1)  # (20,)
+        # Every dim is divided by the unpadded frames (not by its own count), so the mean over ranks of a
+        # split batch stays the loss of the whole batch: a skipped CoP adds nothing, and counts as a frame.
+        n_frames = frames[..., 0].sum().clamp_min(1).to(abs_err.dtype)
+        per_dim = (abs_err * counted.to(abs_err.dtype)).sum(dim=(0, 1)) / n_frames  # (20,)
         l1_loss = (per_dim * self.loss_weights).sum() / self.loss_weights.sum()
         loss_dict = {"l1_loss": l1_loss.item()}
         for group in ACTION_GROUPS:

@@ -32,6 +32,7 @@ from lerobot_dextac.features import ACTION_KEYS, CAMERAS, DEFAULT_IMAGE_HW, FIXE
 from lerobot_dextac.servo import ServoSettings  # stdlib only
 from lerobot_dextac.sim.marker_tracking import MarkerTrackingSettings  # light: numpy only
 from lerobot_dextac.sim.syringe import SIZES_ML, SyringePoseRange  # light: numpy only
+from lerobot_dextac.task_settings import START_MODES, check_choice, check_image_hw  # noqa: F401 (START_MODES re-exported)
 
 logger = logging.getLogger(__name__)
 
@@ -40,8 +41,6 @@ GYM_PACKAGE = "gym_dextac"
 GYM_TASK = "DextacSyringe-v0"
 GYM_ID = f"{GYM_PACKAGE}/{GYM_TASK}"
 ENTRY_POINT = "lerobot_dextac.envs.dextac_syringe_env:DextacSyringeEnv"
-# = lerobot_dextac.sim.world.START_MODES (a test checks it); copied because sim.world imports MuJoCo.
-START_MODES: tuple[str, ...] = ("open", "grasped")
 # Largest picture render() can make: the scene's offscreen buffer (<global offheight/offwidth> in
 # sim/assets/scene_syringe.xml), (height, width) pixels.
 RENDER_MAX_HW: tuple[int, int] = (480, 640)
@@ -58,9 +57,6 @@ if GYM_ID not in gym_registry:
     gym.register(id=GYM_ID, entry_point=ENTRY_POINT)
 
 
-def _check_hw(name: str, h: int, w: int) -> None:
-    if not all(isinstance(v, int) and 8 <= v <= 2048 for v in (h, w)):
-        raise ValueError(f"{name} must be integers in [8, 2048] (pixels), got height={h!r}, width={w!r}")
 
 
 def resolve_outcome_dir(explicit: str | None) -> str | None:
@@ -133,16 +129,15 @@ class DextacSyringeEnvConfig(EnvConfig):
             raise ValueError(f"syringe_ml lists a size twice: {sizes!r}")
         if self.controller not in CONTROLLER_MODES:
             raise ValueError(f"unknown controller mode {self.controller!r}; allowed: {list(CONTROLLER_MODES)}")
-        if self.start not in START_MODES:
-            raise ValueError(f"unknown start {self.start!r}; allowed: {list(START_MODES)}")
+        check_choice("start", self.start, START_MODES)
         if self.cop_force_direction not in FORCE_DIRECTIONS:
             raise ValueError(
                 f"unknown cop_force_direction {self.cop_force_direction!r}; allowed: {list(FORCE_DIRECTIONS)}")
         self.servo.validate()
         self.tracking.validate()
         self.pose_range.validate()
-        _check_hw("observation_height/width", self.observation_height, self.observation_width)
-        _check_hw("tactile_height/width", self.tactile_height, self.tactile_width)
+        check_image_hw("observation_height/width", (self.observation_height, self.observation_width))
+        check_image_hw("tactile_height/width", (self.tactile_height, self.tactile_width))
         check_render_hw(self.render_height, self.render_width)
         if not 1.0 / self.fps <= self.episode_length_s <= 600.0:
             raise ValueError(f"episode_length_s must be in [1/fps, 600] s, got {self.episode_length_s!r}")

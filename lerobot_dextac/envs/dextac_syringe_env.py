@@ -71,14 +71,13 @@ class DextacSyringeEnv(gym.Env):
         render_hw: tuple[int, int] = (480, 640),
     ):
         from lerobot_dextac.sim.syringe import syringe_spec
-        from lerobot_dextac.sim.world import START_MODES
+        from lerobot_dextac.task_settings import START_MODES, check_choice
 
         super().__init__()
         syringe_spec(syringe_ml)  # raises on an unknown size, naming the allowed ones
         if controller not in CONTROLLER_MODES:
             raise ValueError(f"unknown controller mode {controller!r}; allowed: {list(CONTROLLER_MODES)}")
-        if start not in START_MODES:
-            raise ValueError(f"unknown start {start!r}; allowed: {list(START_MODES)}")
+        check_choice("start", start, START_MODES)
         if render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}")
         if int(episode_steps) < 1:

@@ -42,7 +42,7 @@ def make_replay_checkpoint(syringe_ml: int, seed: int, out: str | Path, start: s
 
 def main(argv: list[str] | None = None) -> int:
     from lerobot_dextac.sim.syringe import SIZES_ML
-    from lerobot_dextac.sim.world import START_MODES
+    from lerobot_dextac.task_settings import START_MODES
 
     p = argparse.ArgumentParser(prog="lerobot-dextac-replay-policy", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)

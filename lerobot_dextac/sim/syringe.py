@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lerobot_dextac.task_settings import SYRINGE_SIZES_ML
+
 
 @dataclass(frozen=True)
 class SyringeSpec:
@@ -73,7 +75,8 @@ SYRINGES: dict[int, SyringeSpec] = {
         60, 0.01450, 0.0014, 0.048, 0.038, 0.017, 0.002, 0.01590, 0.0015, 0.0040, 0.049, 0.032, 2.2, 35.0, 0.026, 0.010
     ),
 }
-SIZES_ML: tuple[int, ...] = tuple(SYRINGES)
+SIZES_ML: tuple[int, ...] = SYRINGE_SIZES_ML
+assert tuple(SYRINGES) == SIZES_ML, "task_settings.SYRINGE_SIZES_ML and the modelled syringes must agree"
 
 
 def syringe_spec(size_ml: int) -> SyringeSpec:

@@ -23,10 +23,10 @@ from lerobot_dextac.sim.scene import THUMB_REST_FRICTION, build_model
 from lerobot_dextac.sim.syringe import AXIS_TILT_RAD, SyringePose, SyringePoseRange, sample_pose, syringe_spec
 from lerobot_dextac.tactile.biotip import read_markers
 from lerobot_dextac.tactile.gel_model import GelModel, PadContact
+from lerobot_dextac.task_settings import START_MODES, check_choice, check_image_hw
 
 CONTROL_HZ = 30
 SUBSTEPS = 16
-START_MODES = ("open", "grasped")
 _BAD_STATE_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -63,17 +63,14 @@ class SimConfig:
 
     def validate(self) -> None:
         syringe_spec(self.syringe_ml)
-        if self.start not in START_MODES:
-            raise ValueError(f"unknown start {self.start!r}; allowed: {list(START_MODES)}")
+        check_choice("start", self.start, START_MODES)
         if self.mode not in MODES:
             raise ValueError(f"unknown mode {self.mode!r}; allowed: {list(MODES)}")
         self.servo.validate()
         self.tracking.validate()
         self.pose_range.validate()
         for name in ("fixed_camera_hw", "tactile_hw"):
-            hw = tuple(getattr(self, name))
-            if len(hw) != 2 or not all(isinstance(v, (int, np.integer)) and 8 <= v <= 2048 for v in hw):
-                raise ValueError(f"{name} must be (height, width) with integers in [8, 2048], got {hw!r}")
+            check_image_hw(name, tuple(getattr(self, name)))
 
 
 @dataclass
@@ -102,8 +99,7 @@ class DextacSim:
         if seed is not None:
             self.config.seed = seed
         if start is not None:
-            if start not in START_MODES:
-                raise ValueError(f"unknown start {start!r}; allowed: {list(START_MODES)}")
+            check_choice("start", start, START_MODES)
             self.config.start = start
         extra = self.config.extra_syringe_offset_m
         self.pose: SyringePose = sample_pose(self.spec, self.config.seed, None if extra is None else np.asarray(extra),

@@ -29,6 +29,7 @@ import numpy as np
 
 from lerobot_dextac.features import DEFAULT_IMAGE_HW, PAPER_IMAGE_HW
 from lerobot_dextac.tactile.biotip import DOME_HALF_ANGLE_DEG, DOME_RADIUS_MM
+from lerobot_dextac.task_settings import check_image_hw
 
 # The gel cap is drawn a little wider than the marker field so edge markers sit on lit gel, not
 # on the dark housing rim.
@@ -79,7 +80,7 @@ class StereoRig:
     def camera_matrix(self, hw: tuple[int, int] = DEFAULT_IMAGE_HW) -> np.ndarray:
         """3x3 intrinsics K for an image of ``hw`` = (height, width) pixels; square pixels,
         principal point at the image centre."""
-        h, w = _check_hw(hw)
+        h, w = check_image_hw("hw", hw)
         f = 0.5 * h / np.tan(np.radians(self.fov_y_deg) / 2.0)
         return np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
 
@@ -127,16 +128,6 @@ class StereoRig:
     def with_(self, **changes) -> StereoRig:
         """Copy with some fields changed (e.g. a perturbed camera for a wrong-calibration test)."""
         return replace(self, **changes)
-
-
-def _check_hw(hw) -> tuple[int, int]:
-    try:
-        h, w = (int(hw[0]), int(hw[1]))
-    except (TypeError, ValueError, IndexError):
-        raise ValueError(f"hw must be (height, width) in pixels, got {hw!r}") from None
-    if h < 8 or w < 8:
-        raise ValueError(f"hw must be at least (8, 8) pixels, got {hw!r}")
-    return h, w
 
 
 @functools.lru_cache(maxsize=32)
@@ -289,7 +280,7 @@ def render_stereo(
     0 when not given, so a render is deterministic; pass a generator for noise that changes per frame).
     """
     rig = rig if rig is not None else _DEFAULT_RIG
-    hw = _check_hw(hw)
+    hw = check_image_hw("hw", hw)
     markers = np.asarray(markers_mm, dtype=np.float64)
     if markers.ndim != 2 or markers.shape[1] != 3:
         raise ValueError(f"markers_mm must have shape (N, 3) in mm, got {markers.shape}")

@@ -82,7 +82,7 @@ def test_policy_features_equal_the_dataset_contract():
         ({"syringe_ml": 45}, r"unknown syringe size\(s\) \[45\] mL; allowed: \[20, 30, 50, 60\]"),
         ({"syringe_ml": [30, 30]}, "lists a size twice"),
         ({"start": "half"}, "unknown start 'half'"),
-        ({"tactile_height": 4}, r"tactile_height/width must be integers in \[8, 2048\]"),
+        ({"tactile_height": 4}, r"tactile_height/width must be \(height, width\) integers in \[8, 2048\]"),
         ({"fps": 50}, "fps must be 30"),
     ],
 )

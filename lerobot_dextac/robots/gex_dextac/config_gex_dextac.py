@@ -16,21 +16,11 @@ from lerobot_dextac.features import DEFAULT_IMAGE_HW, FPS
 from lerobot_dextac.robots.gex_dextac.config_real_hand import RealHandConfig
 from lerobot_dextac.servo import ServoSettings
 from lerobot_dextac.sim.syringe import syringe_spec  # numpy only, no MuJoCo
+from lerobot_dextac.task_settings import START_MODES, check_choice, check_image_hw
 
 BACKENDS: tuple[str, ...] = ("sim", "real")
 MODES: tuple[str, ...] = ("teaching", "deployment")
-START_MODES: tuple[str, ...] = ("open", "grasped")
 DEFAULT_WORLD_ID = "gx11"
-
-
-def _check_hw(name: str, hw) -> tuple[int, int]:
-    try:
-        h, w = (int(v) for v in hw)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be (height, width) in pixels, got {hw!r}") from None
-    if not (8 <= h <= 2048 and 8 <= w <= 2048):
-        raise ValueError(f"{name} must have height and width in [8, 2048] pixels, got {hw!r}")
-    return h, w
 
 
 @RobotConfig.register_subclass("gex_dextac")
@@ -91,8 +81,7 @@ class GexDextacConfig(RobotConfig):
             raise ValueError(f"unknown gex_dextac backend {self.backend!r}; allowed: {list(BACKENDS)}")
         if self.mode not in MODES:
             raise ValueError(f"unknown gex_dextac mode {self.mode!r}; allowed: {list(MODES)}")
-        if self.start not in START_MODES:
-            raise ValueError(f"unknown start {self.start!r}; allowed: {list(START_MODES)}")
+        check_choice("start", self.start, START_MODES)
         syringe_spec(self.syringe_ml)  # ValueError naming the size and the allowed ones
         if self.fps != FPS:
             raise ValueError(f"gex_dextac runs at {FPS} Hz (one simulated control step per frame), got fps={self.fps}")
@@ -102,8 +91,8 @@ class GexDextacConfig(RobotConfig):
             self.id = self.world_id
         if self.backend == "real":
             self.real.validate()
-        self.fixed_camera_hw = _check_hw("fixed_camera_hw", self.fixed_camera_hw)
-        self.tactile_hw = _check_hw("tactile_hw", self.tactile_hw)
+        self.fixed_camera_hw = check_image_hw("fixed_camera_hw", self.fixed_camera_hw)
+        self.tactile_hw = check_image_hw("tactile_hw", self.tactile_hw)
         self.servo.validate()  # a clear error naming the register value and its range
         if not 0 <= int(self.max_held_sensor_frames) <= 300:
             raise ValueError(f"max_held_sensor_frames must be in [0, 300] frames, got {self.max_held_sensor_frames!r}")

@@ -73,6 +73,30 @@ class DextacRolloutConfig:
         return ["policy"]
 
 
+class StepPacer:
+    """Paces control steps to ``period_s`` (LeRobot's ``precise_sleep``) and counts the steps that overran it.
+    ``clock`` and ``sleep`` are injectable, so the pacing is tested against a fake clock."""
+
+    def __init__(self, period_s: float, clock=time.perf_counter, sleep=None):
+        if sleep is None:
+            from lerobot.utils.robot_utils import precise_sleep as sleep
+        self.period_s, self.clock, self.sleep = float(period_s), clock, sleep
+        self.overruns, self.worst_s, self._t_step = 0, 0.0, None
+
+    def start_step(self) -> None:
+        self._t_step = self.clock()
+
+    def end_step(self) -> float:
+        """Wait out the rest of the period; returns how long the step itself took (s)."""
+        took = self.clock() - self._t_step
+        self.worst_s = max(self.worst_s, took)
+        if took > self.period_s:
+            self.overruns += 1
+        else:
+            self.sleep(self.period_s - took)
+        return took
+
+
 def run(cfg: DextacRolloutConfig) -> list[dict]:
     import torch
     from lerobot.common.control_utils import predict_action
@@ -80,7 +104,6 @@ def run(cfg: DextacRolloutConfig) -> list[dict]:
     from lerobot.policies.utils import make_robot_action
     from lerobot.robots import make_robot_from_config
     from lerobot.utils.feature_utils import build_dataset_frame, hw_to_dataset_features
-    from lerobot.utils.robot_utils import precise_sleep
 
     policy_cls = get_policy_class(cfg.policy.type)
     policy = policy_cls.from_pretrained(str(cfg.policy.pretrained_path), config=cfg.policy)
@@ -114,9 +137,9 @@ def run(cfg: DextacRolloutConfig) -> list[dict]:
             policy.reset()
             preprocessor.reset()
             postprocessor.reset()
-            overruns, worst_s, t_episode = 0, 0.0, time.perf_counter()
+            pacer, t_episode = StepPacer(period_s), time.perf_counter()
             for _ in range(int(cfg.episode_time_s * fps)):
-                t_step = time.perf_counter()
+                pacer.start_step()
                 obs = robot.get_observation()
                 obs_frame = build_dataset_frame(features, obs, prefix="observation")
                 action = predict_action(obs_frame, policy, device, preprocessor, postprocessor,
@@ -128,18 +151,14 @@ def run(cfg: DextacRolloutConfig) -> list[dict]:
                 if sim is not None and robot.backend.demo_finished():
                     break
                 if real_time:
-                    took = time.perf_counter() - t_step
-                    worst_s = max(worst_s, took)
-                    if took > period_s:
-                        overruns += 1
-                        if overruns == 1 or overruns % 30 == 0:
-                            logger.warning("episode %d: control step took %.1f ms, over the %.1f ms period "
-                                           "(%d overruns so far)", episode, took * 1e3, period_s * 1e3, overruns)
-                    else:
-                        precise_sleep(period_s - took)
+                    before = pacer.overruns
+                    took = pacer.end_step()
+                    if pacer.overruns > before and (pacer.overruns == 1 or pacer.overruns % 30 == 0):
+                        logger.warning("episode %d: control step took %.1f ms, over the %.1f ms period "
+                                       "(%d overruns so far)", episode, took * 1e3, period_s * 1e3, pacer.overruns)
             record = {"episode": episode, "real_time": real_time, "wall_s": round(time.perf_counter() - t_episode, 3)}
             if real_time:
-                record.update(overruns=overruns, worst_step_ms=round(worst_s * 1e3, 2))
+                record.update(overruns=pacer.overruns, worst_step_ms=round(pacer.worst_s * 1e3, 2))
             if sim is not None:
                 record.update(seed=robot.backend.seed, **sim.monitor.result().to_dict())
                 robot.backend.next_demo()

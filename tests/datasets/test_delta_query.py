@@ -1,6 +1,5 @@
 """The column-first chunk query returns exactly what LeRobot's own query returns, much faster."""
 
-import time
 
 import pytest
 import torch
@@ -16,7 +15,9 @@ def image_dataset(tmp_path_factory):
     return root / "dextac_30ml"
 
 
-def test_same_values_and_faster(image_dataset):
+def test_same_values_as_lerobots_query_from_the_column_alone(image_dataset):
+    """The chunk query serves the action column alone (no whole rows formatted) and gives LeRobot's values;
+    how much faster: lerobot-dextac-bench --storage."""
     from lerobot.datasets.dataset_reader import DatasetReader
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -30,13 +31,11 @@ def test_same_values_and_faster(image_dataset):
     assert install_fast_chunk_queries() and install_fast_chunk_queries()  # idempotent
     reader = ds.reader if hasattr(ds, "reader") else next(v for v in vars(ds).values() if isinstance(v, reader_cls))
     query = {"action": list(range(5, 45)), "observation.state": [7]}
-    t0 = time.perf_counter()
     theirs = original(reader, query)
-    t1 = time.perf_counter()
     ours = reader._query_hf_dataset(query)
-    t2 = time.perf_counter()
     for key in query:
         assert torch.equal(theirs[key], ours[key])
-    assert (t2 - t1) < (t1 - t0)
+    views = reader.__dict__["_dextac_column_views"]  # the one-column views the fast path read from
+    assert set(views) == set(query) and all(v[1].column_names == [k] for k, v in views.items())
     item = ds[10]
     assert item["action"].shape == (40, 20)

@@ -34,32 +34,25 @@ def test_rollout_cli_runs_records_and_reports(tmp_path):
     assert ds.features["action"]["names"][11:14] == ["thumb.force_n", "index.force_n", "middle.force_n"]
 
 
-@pytest.mark.slow
-def test_rollout_in_real_time_keeps_the_robot_rate(tmp_path):
-    """--real_time paces every step to 30 Hz (LeRobot's precise_sleep): a 1 s episode takes about 1 s of
-    wall time, and the record counts the steps that overran their 33 ms period."""
-    from lerobot_dextac.scripts import make_replay_policy
+def test_real_time_pacing_against_a_fake_clock():
+    """--real_time paces every step to the period (LeRobot's precise_sleep): a step that took 10 ms sleeps the
+    rest of its 33.3 ms; one that took 50 ms does not sleep and counts as an overrun."""
+    from lerobot_dextac.scripts.rollout import StepPacer
 
-    ckpt = tmp_path / "replay"
-    assert make_replay_policy.main(["--syringe-ml", "30", "--seed", "0", "--out", str(ckpt)]) == 0
-    records = {}
-    for real_time in ("true", "false"):
-        out_json = tmp_path / f"rollout_{real_time}.json"
-        cmd = [sys.executable, "-m", "lerobot_dextac.scripts.rollout", "--robot.type=gex_dextac",
-               "--robot.mode=deployment", "--robot.seed=1000", "--robot.fixed_camera_hw=[48,64]",
-               "--robot.tactile_hw=[48,64]", f"--policy.path={ckpt}", "--episodes=1", "--episode_time_s=1.0",
-               f"--real_time={real_time}", f"--output_json={out_json}"]
-        run = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env={**os.environ, "MUJOCO_GL": "egl"})
-        assert run.returncode == 0, run.stderr[-3000:]
-        records[real_time] = json.loads(out_json.read_text())[0]
-    paced, free = records["true"], records["false"]
-    assert paced["real_time"] is True and "overruns" in paced and paced["worst_step_ms"] > 0
-    # 30 steps of 1/30 s each; overrun steps only stretch it.
-    assert 1.0 - 0.05 <= paced["wall_s"] <= 1.0 + paced["overruns"] * paced["worst_step_ms"] / 1e3 + 0.3
-    assert free["real_time"] is False and "overruns" not in free
-    # Unpaced, the simulation runs as fast as it can: faster than 30 Hz unless the machine is so loaded
-    # that the paced run overran too.
-    assert free["wall_s"] < paced["wall_s"] or paced["overruns"] > 0
+    now, slept = [0.0], []
+
+    def sleep(s):
+        slept.append(s)
+        now[0] += s
+
+    pacer = StepPacer(1 / 30, clock=lambda: now[0], sleep=sleep)
+    for took in (0.010, 0.050, 0.020, 0.0334):
+        pacer.start_step()
+        now[0] += took
+        assert pacer.end_step() == pytest.approx(took)
+    assert slept == [pytest.approx(1 / 30 - 0.010), pytest.approx(1 / 30 - 0.020)]
+    assert pacer.overruns == 2 and pacer.worst_s == pytest.approx(0.050)
+    assert now[0] == pytest.approx(2 / 30 + 0.050 + 0.0334)  # paced steps last one period, overruns their own
 
 
 def test_rollout_refuses_teaching_mode_and_missing_policy(tmp_path):

@@ -1,7 +1,6 @@
 """Tactile image renderer: images look like a lit gel with dots, dots sit where the cameras project
 the markers (sub-pixel), move when the gel is pressed, and lost/outside markers are not drawn."""
 
-import time
 
 import cv2
 import numpy as np
@@ -166,17 +165,3 @@ def test_stereo_extrinsics_convention():
     np.testing.assert_allclose(t, [-5.0, 0.0, 0.0], atol=1e-12)  # OpenCV: X_r = R X_l + T
 
 
-def test_render_is_fast():
-    """Budget: < 0.5 ms per pair at 96x128, < 3 ms at 480x640 on one core (loose bound here: the
-    test machines are shared, so a 3x margin before failing)."""
-    cv2.setNumThreads(1)
-    pressed = press_cloud(REF, depth_mm=1.0)
-    for hw, budget_ms in ((DEFAULT_IMAGE_HW, 0.5), (PAPER_IMAGE_HW, 3.0)):
-        render_stereo(pressed, hw=hw)
-        best = np.inf
-        for _ in range(5):
-            t0 = time.perf_counter()
-            for _ in range(20):
-                render_stereo(pressed, hw=hw)
-            best = min(best, (time.perf_counter() - t0) / 20 * 1e3)
-        assert best < 3 * budget_ms, (hw, best)

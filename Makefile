@@ -7,6 +7,8 @@ PYTHON ?= $(shell command -v python3.12 2>/dev/null || command -v python3)
 export MUJOCO_GL ?= egl
 export HF_HUB_OFFLINE ?= 1
 DEMO_DIR ?= outputs/demo
+# Test processes (pytest-xdist): the suite is CPU-bound, one per core of the 2-core machines it runs on.
+PYTEST_WORKERS ?= 2
 
 .PHONY: install test test-fast demo check experiments bench clean
 
@@ -22,11 +24,11 @@ install: $(VENV)/.installed
 
 test: install
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -q --durations=25
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --durations=25
 
 test-fast: install
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) -m "not slow"
 
 demo: install
 	DEMO_DIR=$(DEMO_DIR) PY=$(PY) bash examples/demo.sh

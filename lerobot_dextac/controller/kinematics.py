@@ -235,9 +235,6 @@ class HandKinematics:
         qp[self._gx_to_pin] = q
         return qp
 
-    def _from_pin(self, qp: np.ndarray) -> np.ndarray:
-        return qp if self._identity_order else qp[self._gx_to_pin]
-
     def clip(self, q: np.ndarray) -> np.ndarray:
         """Joint vector (11,) clipped into [lower, upper], radians."""
         return np.clip(q, self.lower, self.upper)

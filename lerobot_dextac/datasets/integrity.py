@@ -66,10 +66,6 @@ class IntegrityReport:
     def ok(self) -> bool:
         return not self.failures
 
-    def raise_if_failed(self) -> None:
-        if self.failures:
-            raise AssertionError(f"dataset {self.root} failed integrity checks:\n- " + "\n- ".join(self.failures[:20]))
-
 
 def _gray(img) -> np.ndarray:
     a = np.asarray(img, dtype=np.float32)

@@ -1,6 +1,6 @@
 """The paper's outcome table (Table I of DexTac): per row (a policy or controller mode) and syringe size
-the Failure/Partial/Success counts, then the row's success rate over all its episodes. Shared by
-``lerobot-dextac-check`` and ``lerobot-dextac-report`` so both print the same layout."""
+the Failure/Partial/Success counts, then the row's success rate over all its episodes with its Wilson 95 %
+interval. Shared by ``lerobot-dextac-check`` and ``lerobot-dextac-report`` so both print the same layout."""
 
 from __future__ import annotations
 
@@ -20,7 +20,10 @@ def fps_table(
 ) -> str:
     """``rows``: (label, {size_ml: Counter of outcome -> count}); ``sizes``: the columns, mL."""
     width = label_width([label for label, _ in rows], label_header)
-    lines = [f"{label_header:<{width}}" + "".join(f"{f'{s} mL F/P/S':>16}" for s in sizes) + f"{'success %':>12}"]
+    from lerobot_dextac.experiments.stats import wilson_interval
+
+    head = f"{'success % [Wilson 95 %]':>26}"
+    lines = [f"{label_header:<{width}}" + "".join(f"{f'{s} mL F/P/S':>16}" for s in sizes) + head]
     for label, per_size in rows:
         row, succ, total = f"{label:<{width}}", 0, 0
         for s in sizes:
@@ -28,5 +31,6 @@ def fps_table(
             row += f"{c['failure']:>8}/{c['partial']}/{c['success']}".rjust(16)
             succ += c["success"]
             total += sum(c.values())
-        lines.append(row + f"{100.0 * succ / max(total, 1):>11.1f}")
+        lo, hi = wilson_interval(succ, total)
+        lines.append(row + f"{100.0 * succ / max(total, 1):>11.1f} [{100 * lo:.1f}, {100 * hi:.1f}]")
     return "\n".join(lines)

@@ -176,6 +176,3 @@ class OutcomeMonitor:
             **common,
         )
 
-
-def classify(sim: DextacSim) -> Outcome:
-    return sim.monitor.result()

@@ -22,7 +22,7 @@ dropped rather than clipped (clipping paints streaks on the border); lost marker
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -124,10 +124,6 @@ class StereoRig:
 
     def dot_sigma_px(self, hw: tuple[int, int]) -> float:
         return max(0.7, self.dot_sigma_px_at_640 * hw[1] / 640.0)
-
-    def with_(self, **changes) -> StereoRig:
-        """Copy with some fields changed (e.g. a perturbed camera for a wrong-calibration test)."""
-        return replace(self, **changes)
 
 
 @functools.lru_cache(maxsize=32)

@@ -41,8 +41,10 @@ def test_table_counts_and_rates(tmp_path, capsys):
     out = capsys.readouterr().out
     lines = out.splitlines()
     assert "30 mL F/P/S" in lines[0] and "50 mL F/P/S" in lines[0]
-    assert lines[1].split() == ["position", "2/2/0", "0/0/0", "0.0"]
-    assert lines[2].split() == ["force_cop", "0/1/3", "1/0/1", "66.7"]
+    assert "Wilson 95 %" in lines[0]
+    # 0 of 4 and 4 of 6 successes: Wilson 95 % intervals [0, 49.0] % and [30.0, 90.3] % (z = 1.96).
+    assert lines[1].split() == ["position", "2/2/0", "0/0/0", "0.0", "[0.0,", "49.0]"]
+    assert lines[2].split() == ["force_cop", "0/1/3", "1/0/1", "66.7", "[30.0,", "90.3]"]
     rows = json.loads((tmp_path / "t.json").read_text())
     assert [r["label"] for r in rows] == ["position", "force_cop"]
     assert rows[0]["mean_force_error_n"] == pytest.approx(0.75)  # the None (no reading) is left out
@@ -75,8 +77,8 @@ def test_runs_of_one_mode_and_different_sizes_make_one_row(tmp_path, capsys):
     c30 = _write_run(tmp_path / "c30", "force_cop", {30: ["success", "success"]})
     assert main([str(f30), str(c30), str(f60)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[1].split() == ["force", "0/1/1", "1/0/2", "60.0"]
-    assert lines[2].split() == ["force_cop", "0/0/2", "0/0/0", "100.0"]
+    assert lines[1].split() == ["force", "0/1/1", "1/0/2", "60.0", "[23.1,", "88.2]"]
+    assert lines[2].split() == ["force_cop", "0/0/2", "0/0/0", "100.0", "[34.2,", "100.0]"]
     _, rows = report([str(f30), str(f60)], labels=["w/o CoP", "w/o CoP"])
     assert len(rows) == 1 and rows[0]["n_episodes"] == 5 and set(rows[0]["counts"]) == {30, 60}
     with pytest.raises(ReportError, match="same syringe size"):

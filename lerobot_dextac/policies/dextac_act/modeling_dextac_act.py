@@ -265,20 +265,21 @@ class DextacActPolicy(ACTPolicy):
     name = "dextac_act"
 
     def __init__(self, config: DextacActConfig, dataset_meta=None, **kwargs):
-        from lerobot_dextac.lerobot_compat import install_fast_chunk_queries, replace_action_stats
+        from lerobot_dextac.lerobot_compat import adapt_lerobot_for_dextac_act
 
-        if config.fast_chunk_queries:  # action chunks without formatting whole rows (see lerobot_compat)
-            install_fast_chunk_queries()
+        from .processor_dextac_act import dextac_action_stats
+
         PreTrainedPolicy.__init__(self, config)
         config.validate_features()
-        if dataset_meta is not None and getattr(dataset_meta, "stats", None) is not None:
-            # lerobot-train hands ``dataset.meta.stats`` to the processors, also as an override when
-            # fine-tuning from --policy.path; its action stats describe absolute joint positions.
-            # Replace them in place by the stats of this policy's [Δq, F, CoP] targets so every path
-            # normalizes the targets the same way.
-            from .processor_dextac_act import dextac_action_stats
-
-            replace_action_stats(dataset_meta, dextac_action_stats(config, dataset_meta.stats, dataset_meta)[ACTION])
+        # lerobot-train hands ``dataset.meta.stats`` to the processors, also as an override when fine-tuning
+        # from --policy.path; its action stats describe absolute joint positions. They become the stats of
+        # this policy's [Δq, F, CoP] targets, so every path normalizes the targets the same way; and action
+        # chunks are read without formatting whole rows (see lerobot_compat).
+        adapt_lerobot_for_dextac_act(
+            dataset_meta,
+            lambda: dextac_action_stats(config, dataset_meta.stats, dataset_meta)[ACTION],
+            fast_chunk_queries=config.fast_chunk_queries,
+        )
         self.config = config
         self.model = DextacAct(config)
         self.register_buffer(

@@ -292,7 +292,7 @@ class SimHandBackend:
             logger.warning(
                 "gex_kinesthetic: demonstration %d ended %.0f s ago and no \"Recording episode N\" log line of "
                 "lerobot-record has been seen in this process, so no new demonstration starts; the hand holds "
-                "still. If lerobot-record is running, its announcement changed (lerobot_dextac/lerobot_compat.py): "
+                "still. If lerobot-record is running, its announcement changed (lerobot_dextac/lerobot_compat/recording.py): "
                 "set --teleop.hold_frames=N or --teleop.new_demo_after_pause_s=S to mark episode boundaries.",
                 self.demo_index, SILENT_LISTENER_WARN_S)
 

@@ -1,20 +1,6 @@
-"""Every place the plugin reaches past LeRobot's public API (LeRobot 0.6.1), with the upstream change that
-would remove it. Nothing else in the package patches, walks into or imports private LeRobot names;
-each function checks the layout it was written for and falls back (or says so) when LeRobot moves on.
+"""Reaches into LeRobot's dataset reader, writer, stats and aggregation.
 
-| reach | why | upstream change that removes it |
-|---|---|---|
-| :func:`install_fast_chunk_queries`: replaces ``DatasetReader._query_hf_dataset`` when a ``dextac_act`` policy is built (``--policy.fast_chunk_queries=false`` keeps LeRobot's); keys it cannot serve go to LeRobot's method | ``hf_dataset[key][indices]`` (a ``datasets`` 4.x ``Column``) formats whole rows, so an ACT chunk decodes the marker clouds of 100 frames: training on a DexTac video dataset runs at 0.2x (3.7 s of data loading per batch of 8), with PNG images 37 s per batch; column-first 1 ms per chunk | select the queried column first (``hf_dataset.select_columns([key])[indices]``) in ``_query_hf_dataset`` (or make ``datasets``' ``Column.__getitem__`` format one column) |
-| :func:`eval_output_dir`: reads ``cfg.output_dir`` of ``lerobot_eval.eval_main`` up the call stack | envs get no run folder for their per-episode outcome records (only a fallback: ``--env.outcome_dir`` and ``$DEXTAC_OUTCOME_DIR`` come first) | pass ``output_dir`` to ``EnvConfig.create_envs`` / ``make_env`` |
-| :func:`lazy_async_vector_env`: imports ``lerobot.envs.utils._LazyAsyncVectorEnv`` | our ``create_envs`` must build the same lazy forkserver vector env LeRobot's own envs get | export it (or a ``make_vector_env(fns, async_)`` helper) from ``lerobot.envs.utils`` |
-| :func:`listen_for_episode_announcements`: matches lerobot-record's ``"Recording episode N"`` log line | a simulated teaching session must start the next demonstration when lerobot-record starts an episode; the robot is told nothing else. If the line is never seen, a session that has held a finished demonstration for 20 s warns once, naming `--teleop.hold_frames` / `--teleop.new_demo_after_pause_s` | an episode-start hook on ``Robot`` / ``Teleoperator`` (e.g. ``on_episode_start(index)``) called by ``record_loop`` |
-| :func:`replace_action_stats`: writes ``dataset_meta.stats["action"]`` from the policy constructor | lerobot-train normalises the action with the dataset's absolute-joint stats; ``dextac_act`` predicts [Δq, F, CoP] and needs their stats on every path (train, fine-tune, eval) | let a policy declare the stats of its targets (a ``PreTrainedPolicy.target_stats(dataset_meta)`` hook used by ``make_pre_post_processors``) |
-| :func:`set_port_baudrate`, :func:`release_port_lock`: ``port_handler.baudrate`` and ``is_using`` of the Dynamixel SDK | the SDK opens the port at the handler's stored rate, and a transfer that raised leaves its lock set, so a torque-off after a failure would be refused | a ``baudrate`` argument to ``DynamixelMotorsBus.connect`` and a lock reset on error in ``MotorsBus`` |
-| :func:`aggregate_datasets`: LeRobot's ``aggregate_datasets`` with ``aggregate_data`` told the data holds images | for a dataset without PNG images (video, the demos' default) LeRobot copies the data files through pandas, which cannot write the (415, 3) marker-cloud arrays (``ArrowTypeError``); its image path reads and writes them through ``datasets`` with the features schema. (``convert_image_to_video_dataset`` has the same pandas round trip) | use the ``datasets`` read/write with ``hf_features`` for every dataset in ``aggregate_data`` (and in ``dataset_tools._copy_data_without_images``) |
-| :func:`fast_episode_writes` (around ``lerobot-dextac-demos``' writing): ``load_episodes`` of ``dataset_metadata``/``dataset_writer`` reads only the columns it keeps, and ``embed_images`` of ``dataset_writer`` embeds a whole episode in one call | ``load_episodes`` loads every ``stats/*`` column through ``datasets`` and then drops them: building the ``Features`` of about 200 per-element stats columns of the marker clouds is 1.3 s of every ``LeRobotDataset.resume``. ``embed_images`` maps ``embed_table_storage`` row by row, which rebuilds the ``Features`` of the whole schema per frame (about 10 ms), with or without images. Same tables, same files | ``load_nested_dataset(..., columns=...)`` from ``load_episodes``; ``map(embed_table_storage, batched=True)`` (or skip it when the features hold no image) |
-| :func:`counting_quantile_stats` (installed by ``fast_episode_writes``): a subclass of ``compute_stats.RunningQuantileStats`` that sets its private running state from uint8 value counts and re-bins its histograms vectorised | the streaming encoder updates one per camera with every frame: 3 ms of numpy per 96x128 image, 23 ms of CPU per DexTac frame (7 cameras), twice the AV1 encoding; the Python loop over 5000 bins per re-binning. The same stats, bit for bit | count uint8 pixels per value in ``RunningQuantileStats.update`` (``np.bincount``) and vectorise ``_adjust_histograms`` |
-| :func:`blocking_streaming_encoder` (built by ``LeRobotDataset._build_streaming_encoder`` within ``fast_episode_writes``): ``StreamingVideoEncoder.feed_frame`` puts into its private per-camera queue without a timeout | LeRobot drops a frame that waits 0.1 s for a full encoder queue and only logs it: every later frame of that video then sits one step early against the data. A simulation can wait for its encoder | a ``drop_frames_when_behind: bool`` (``encoder_queue_timeout_s``) option of ``StreamingVideoEncoder`` / ``LeRobotDataset.create`` |
-| :func:`add_views_to_live_display`: reads ``log_rerun_data.blueprint`` | ``--display_data`` lays out the images and scalars it logs and nothing else; the robot's 3-D marker clouds need their views added to that layout | a hook for a robot to contribute rerun views (or ``log_rerun_data`` accepting extra views) |
+The table of every reach, with its upstream fix: :mod:`lerobot_dextac.lerobot_compat`.
 """
 
 from __future__ import annotations
@@ -22,21 +8,16 @@ from __future__ import annotations
 import contextlib
 import functools
 import logging
-import re
-import sys
-from collections.abc import Callable
 from pathlib import Path
 
 logger = logging.getLogger(__name__)
 
 
-# ---- datasets ------------------------------------------------------------------------------------
-
 _FAST_QUERIES = False
 
 
 def install_fast_chunk_queries() -> bool:
-    """Use :func:`lerobot_dextac.datasets.delta_query.query_hf_dataset` in LeRobot's dataset reader (once).
+    """Use :func:`lerobot_dextac.lerobot_compat.delta_query.query_hf_dataset` in LeRobot's dataset reader (once).
     Returns False, keeping LeRobot's method, if the reader is not the one this was written for."""
     global _FAST_QUERIES
     if _FAST_QUERIES:
@@ -45,7 +26,7 @@ def install_fast_chunk_queries() -> bool:
         from lerobot.datasets.dataset_reader import DatasetReader
     except ImportError:
         return False
-    from lerobot_dextac.datasets.delta_query import query_hf_dataset
+    from lerobot_dextac.lerobot_compat.delta_query import query_hf_dataset
 
     original = getattr(DatasetReader, "_query_hf_dataset", None)
     if original is None or original.__code__.co_varnames[:2] != ("self", "query_indices"):
@@ -281,100 +262,3 @@ def fast_episode_writes():
     finally:
         for m, n, original in saved:
             setattr(m, n, original)
-
-
-# ---- envs ----------------------------------------------------------------------------------------
-
-
-def eval_output_dir() -> Path | None:
-    """lerobot-eval's ``--output_dir``, read from the ``cfg`` of ``eval_main`` up the call stack (it calls
-    ``make_env`` -> ``create_envs``). None outside lerobot-eval."""
-    frame = sys._getframe(1)
-    while frame is not None:
-        if frame.f_code.co_name == "eval_main" and "lerobot_eval" in frame.f_code.co_filename:
-            out = getattr(frame.f_locals.get("cfg"), "output_dir", None)
-            return Path(out) if out else None
-        frame = frame.f_back
-    return None
-
-
-def lazy_async_vector_env():
-    """LeRobot's lazy forkserver async vector env class (private in 0.6.1)."""
-    from lerobot.envs.utils import _LazyAsyncVectorEnv
-
-    return _LazyAsyncVectorEnv
-
-
-# ---- recording -----------------------------------------------------------------------------------
-
-# lerobot-record announces each episode with log_say(f"Recording episode {n}") -> logging.info, right
-# before its record loop. Only that exact wording counts.
-_ANNOUNCEMENT = re.compile(r"^Recording episode (\d+)$")
-
-
-class _EpisodeListener(logging.Handler):
-    def __init__(self):
-        super().__init__(level=logging.INFO)
-        self.callback: Callable[[int], None] | None = None
-
-    def emit(self, record: logging.LogRecord) -> None:
-        if record.levelno != logging.INFO or self.callback is None:
-            return
-        try:
-            match = _ANNOUNCEMENT.match(str(record.getMessage()))
-        except Exception:  # a foreign record that cannot be formatted is none of our business
-            return
-        if match:
-            self.callback(int(match.group(1)))
-
-
-_LISTENER = _EpisodeListener()
-
-
-def listen_for_episode_announcements(callback: Callable[[int], None]) -> None:
-    """Call ``callback(episode_index)`` when lerobot-record starts an episode. Idempotent; re-attaches to
-    the root logger (LeRobot's ``init_logging`` clears its handlers)."""
-    _LISTENER.callback = callback
-    root = logging.getLogger()
-    if _LISTENER not in root.handlers:
-        root.addHandler(_LISTENER)
-
-
-def stop_listening_for_episode_announcements() -> None:
-    logging.getLogger().removeHandler(_LISTENER)
-
-
-def add_views_to_live_display(views: list) -> bool:
-    """Put ``views`` beside the layout ``lerobot-record --display_data`` sends (LeRobot keeps it on
-    ``log_rerun_data.blueprint`` once the first frame is logged). False until that layout exists."""
-    import rerun.blueprint as rrb
-    from lerobot.utils import rerun_visualization
-
-    theirs = getattr(rerun_visualization.log_rerun_data, "blueprint", None)
-    if theirs is None:
-        return False
-    import rerun as rr
-
-    rr.send_blueprint(rrb.Blueprint(rrb.Horizontal(theirs.root_container, rrb.Grid(*views))))
-    return True
-
-
-# ---- policies ------------------------------------------------------------------------------------
-
-
-def replace_action_stats(dataset_meta, action_stats: dict) -> None:
-    """Put the policy's target stats where lerobot-train's processors read them (in place)."""
-    dataset_meta.stats["action"] = action_stats
-
-
-# ---- motors --------------------------------------------------------------------------------------
-
-
-def set_port_baudrate(bus, baudrate: int) -> None:
-    """The rate the SDK opens the port at (and LeRobot's handshake pings at)."""
-    bus.port_handler.baudrate = int(baudrate)
-
-
-def release_port_lock(bus) -> None:
-    """A transfer that raised can leave the SDK's port lock set; every later transfer would be refused."""
-    bus.port_handler.is_using = False

@@ -1,0 +1,54 @@
+"""Every place the plugin reaches past LeRobot's public API (LeRobot 0.6.1), with the upstream change that
+would remove it, one module per domain (datasets, envs, recording, policies, motors; the column-first chunk
+query is :mod:`.delta_query`). Nothing else in the package patches, walks into or imports private LeRobot
+names; each function checks the layout it was written for and falls back (or says so) when LeRobot moves on.
+
+| reach | why | upstream change that removes it |
+|---|---|---|
+| :func:`install_fast_chunk_queries`: replaces ``DatasetReader._query_hf_dataset`` when a ``dextac_act`` policy is built (``--policy.fast_chunk_queries=false`` keeps LeRobot's); keys it cannot serve go to LeRobot's method | ``hf_dataset[key][indices]`` (a ``datasets`` 4.x ``Column``) formats whole rows, so an ACT chunk decodes the marker clouds of 100 frames: training on a DexTac video dataset runs at 0.2x (3.7 s of data loading per batch of 8), with PNG images 37 s per batch; column-first 1 ms per chunk | select the queried column first (``hf_dataset.select_columns([key])[indices]``) in ``_query_hf_dataset`` (or make ``datasets``' ``Column.__getitem__`` format one column) |
+| :func:`eval_output_dir`: reads ``cfg.output_dir`` of ``lerobot_eval.eval_main`` up the call stack | envs get no run folder for their per-episode outcome records (only a fallback: ``--env.outcome_dir`` and ``$DEXTAC_OUTCOME_DIR`` come first) | pass ``output_dir`` to ``EnvConfig.create_envs`` / ``make_env`` |
+| :func:`lazy_async_vector_env`: imports ``lerobot.envs.utils._LazyAsyncVectorEnv`` | our ``create_envs`` must build the same lazy forkserver vector env LeRobot's own envs get | export it (or a ``make_vector_env(fns, async_)`` helper) from ``lerobot.envs.utils`` |
+| :func:`listen_for_episode_announcements`: matches lerobot-record's ``"Recording episode N"`` log line | a simulated teaching session must start the next demonstration when lerobot-record starts an episode; the robot is told nothing else. If the line is never seen, a session that has held a finished demonstration for 20 s warns once, naming `--teleop.hold_frames` / `--teleop.new_demo_after_pause_s` | an episode-start hook on ``Robot`` / ``Teleoperator`` (e.g. ``on_episode_start(index)``) called by ``record_loop`` |
+| :func:`replace_action_stats`: writes ``dataset_meta.stats["action"]`` from the policy constructor | lerobot-train normalises the action with the dataset's absolute-joint stats; ``dextac_act`` predicts [Δq, F, CoP] and needs their stats on every path (train, fine-tune, eval) | let a policy declare the stats of its targets (a ``PreTrainedPolicy.target_stats(dataset_meta)`` hook used by ``make_pre_post_processors``) |
+| :func:`set_port_baudrate`, :func:`release_port_lock`: ``port_handler.baudrate`` and ``is_using`` of the Dynamixel SDK | the SDK opens the port at the handler's stored rate, and a transfer that raised leaves its lock set, so a torque-off after a failure would be refused | a ``baudrate`` argument to ``DynamixelMotorsBus.connect`` and a lock reset on error in ``MotorsBus`` |
+| :func:`aggregate_datasets`: LeRobot's ``aggregate_datasets`` with ``aggregate_data`` told the data holds images | for a dataset without PNG images (video, the demos' default) LeRobot copies the data files through pandas, which cannot write the (415, 3) marker-cloud arrays (``ArrowTypeError``); its image path reads and writes them through ``datasets`` with the features schema. (``convert_image_to_video_dataset`` has the same pandas round trip) | use the ``datasets`` read/write with ``hf_features`` for every dataset in ``aggregate_data`` (and in ``dataset_tools._copy_data_without_images``) |
+| :func:`fast_episode_writes` (around ``lerobot-dextac-demos``' writing): ``load_episodes`` of ``dataset_metadata``/``dataset_writer`` reads only the columns it keeps, and ``embed_images`` of ``dataset_writer`` embeds a whole episode in one call | ``load_episodes`` loads every ``stats/*`` column through ``datasets`` and then drops them: building the ``Features`` of about 200 per-element stats columns of the marker clouds is 1.3 s of every ``LeRobotDataset.resume``. ``embed_images`` maps ``embed_table_storage`` row by row, which rebuilds the ``Features`` of the whole schema per frame (about 10 ms), with or without images. Same tables, same files | ``load_nested_dataset(..., columns=...)`` from ``load_episodes``; ``map(embed_table_storage, batched=True)`` (or skip it when the features hold no image) |
+| :func:`counting_quantile_stats` (installed by ``fast_episode_writes``): a subclass of ``compute_stats.RunningQuantileStats`` that sets its private running state from uint8 value counts and re-bins its histograms vectorised | the streaming encoder updates one per camera with every frame: 3 ms of numpy per 96x128 image, 23 ms of CPU per DexTac frame (7 cameras), twice the AV1 encoding; the Python loop over 5000 bins per re-binning. The same stats, bit for bit | count uint8 pixels per value in ``RunningQuantileStats.update`` (``np.bincount``) and vectorise ``_adjust_histograms`` |
+| :func:`blocking_streaming_encoder` (built by ``LeRobotDataset._build_streaming_encoder`` within ``fast_episode_writes``): ``StreamingVideoEncoder.feed_frame`` puts into its private per-camera queue without a timeout | LeRobot drops a frame that waits 0.1 s for a full encoder queue and only logs it: every later frame of that video then sits one step early against the data. A simulation can wait for its encoder | a ``drop_frames_when_behind: bool`` (``encoder_queue_timeout_s``) option of ``StreamingVideoEncoder`` / ``LeRobotDataset.create`` |
+| :func:`add_views_to_live_display`: reads ``log_rerun_data.blueprint`` | ``--display_data`` lays out the images and scalars it logs and nothing else; the robot's 3-D marker clouds need their views added to that layout | a hook for a robot to contribute rerun views (or ``log_rerun_data`` accepting extra views) |
+"""
+
+from __future__ import annotations
+
+from lerobot_dextac.lerobot_compat.datasets import (
+    aggregate_datasets,
+    blocking_streaming_encoder,
+    counting_quantile_stats,
+    fast_episode_writes,
+    install_fast_chunk_queries,
+)
+from lerobot_dextac.lerobot_compat.envs import eval_output_dir, lazy_async_vector_env
+from lerobot_dextac.lerobot_compat.motors import release_port_lock, set_port_baudrate
+from lerobot_dextac.lerobot_compat.policies import adapt_lerobot_for_dextac_act, replace_action_stats
+from lerobot_dextac.lerobot_compat.recording import (
+    add_views_to_live_display,
+    listen_for_episode_announcements,
+    stop_listening_for_episode_announcements,
+)
+
+__all__ = [
+    "adapt_lerobot_for_dextac_act",
+    "add_views_to_live_display",
+    "aggregate_datasets",
+    "blocking_streaming_encoder",
+    "counting_quantile_stats",
+    "eval_output_dir",
+    "fast_episode_writes",
+    "install_fast_chunk_queries",
+    "lazy_async_vector_env",
+    "listen_for_episode_announcements",
+    "release_port_lock",
+    "replace_action_stats",
+    "set_port_baudrate",
+    "stop_listening_for_episode_announcements",
+]

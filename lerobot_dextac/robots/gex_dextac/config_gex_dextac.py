@@ -9,11 +9,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from lerobot.cameras.configs import CameraConfig
 from lerobot.robots.config import RobotConfig
 
 from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
-from lerobot_dextac.features import DEFAULT_IMAGE_HW, FPS
-from lerobot_dextac.robots.gex_dextac.config_real_hand import RealHandConfig
+from lerobot_dextac.features import CAMERAS, DEFAULT_IMAGE_HW, FPS
+from lerobot_dextac.robots.gex_dextac.config_real_hand import RealHandConfig, allowed_camera_keys
 from lerobot_dextac.servo import ServoSettings
 from lerobot_dextac.sim.syringe import syringe_spec  # numpy only, no MuJoCo
 from lerobot_dextac.task_settings import START_MODES, check_choice, check_image_hw
@@ -71,6 +72,11 @@ class GexDextacConfig(RobotConfig):
     # (--robot.controller.mode=position|force|force_cop; gains and clamps, see TactileControllerConfig)
     controller: TactileControllerConfig = field(default_factory=TactileControllerConfig)
 
+    # ---- extra views, both backends: any registered LeRobot CameraConfig (opencv, intelrealsense, a camera
+    # plugin's type), e.g. --robot.cameras='{wrist: {type: opencv, index_or_path: /dev/video8, width: 640,
+    # height: 480, fps: 30}}'; recorded as observation.images.<name>, not read by the policy or the controller.
+    cameras: dict[str, CameraConfig] = field(default_factory=dict)
+
     # ---- real hand (backend == "real"): port, motor IDs and directions, the seven cameras (LeRobot
     # CameraConfigs), BioTip ids and calibrations (--robot.real.port=..., see config_real_hand.py)
     real: RealHandConfig = field(default_factory=RealHandConfig)
@@ -91,6 +97,7 @@ class GexDextacConfig(RobotConfig):
             self.id = self.world_id
         if self.backend == "real":
             self.real.validate()
+        self._check_extra_cameras()
         self.fixed_camera_hw = check_image_hw("fixed_camera_hw", self.fixed_camera_hw)
         self.tactile_hw = check_image_hw("tactile_hw", self.tactile_hw)
         self.servo.validate()  # a clear error naming the register value and its range
@@ -99,3 +106,14 @@ class GexDextacConfig(RobotConfig):
         for name in ("max_joint_step_rad", "max_force_n", "max_cop_mm"):
             if not float(getattr(self, name)) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+
+    def _check_extra_cameras(self) -> None:
+        hand = set(CAMERAS) | set(allowed_camera_keys())
+        for name, cam in self.cameras.items():
+            if name in hand:
+                raise ValueError(
+                    f"cameras[{name!r}]: {name!r} is one of the hand's own cameras "
+                    f"({sorted(hand)}); set those under --robot.real.cameras, and name extra views otherwise"
+                )
+            if not isinstance(cam, CameraConfig):  # width, height and fps: LeRobot's RobotConfig checks them
+                raise ValueError(f"cameras[{name!r}] must be a LeRobot CameraConfig (e.g. type: opencv), got {cam!r}")

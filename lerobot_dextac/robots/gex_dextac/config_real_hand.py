@@ -8,6 +8,10 @@ Cameras are LeRobot ``CameraConfig``s keyed like the dataset's images: ``fixed_r
     --robot.real.cameras='{fixed_rgb: {type: opencv, index_or_path: /dev/video0, width: 640, height: 480, fps: 30},
                            thumb_tactile_left: {type: opencv, index_or_path: /dev/video2, width: 640, ...}, ...}'
 
+Any registered LeRobot ``CameraConfig`` fits a key: the paper's fixed camera, a RealSense D435i, is
+``fixed_rgb: {type: intelrealsense, serial_number_or_name: ..., width: 640, height: 480, fps: 30}``. Views
+beyond these seven go in ``--robot.cameras`` (stored, not read by the policy).
+
 Validation needs no hardware; nothing here opens a device.
 """
 
@@ -18,6 +22,9 @@ from pathlib import Path
 
 from lerobot.cameras.configs import CameraConfig
 from lerobot.cameras.opencv.configuration_opencv import OpenCVCameraConfig  # registers type "opencv"
+from lerobot.cameras.realsense.configuration_realsense import (  # noqa: F401  registers "intelrealsense"
+    RealSenseCameraConfig,  # the paper's fixed camera is a RealSense D435i
+)
 
 from lerobot_dextac.features import FINGERS, FIXED_CAMERA, PAPER_IMAGE_HW, STEREO_SIDES, tactile_camera
 
@@ -99,7 +106,8 @@ class RealHandConfig:
             raise ValueError(f"baudrate {self.baudrate} is not a Dynamixel baud rate; allowed: {AVAILABLE_BAUDRATES}")
         unknown = sorted(set(self.cameras) - set(allowed_camera_keys()))
         if unknown:
-            raise ValueError(f"real.cameras has unknown keys {unknown}; allowed: {allowed_camera_keys()}")
+            raise ValueError(f"real.cameras has unknown keys {unknown}; allowed: {allowed_camera_keys()} (the hand's "
+                             "own cameras); put extra views in --robot.cameras")
         for key, cam in self.cameras.items():
             if not isinstance(cam, CameraConfig):
                 raise ValueError(

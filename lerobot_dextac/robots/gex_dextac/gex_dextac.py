@@ -59,7 +59,10 @@ class GexDextac(Robot):
         self.world: sim_backend.SharedWorld | None = None
         # LeRobot's convention: the camera objects, built unconnected (the backend connects them). The
         # simulation renders its images and has none, so lerobot-record writes them in its loop thread.
-        self.cameras: dict = self._make_cameras()
+        self.hand_cameras: dict = self._make_cameras()
+        # --robot.cameras: extra views (any LeRobot camera), connected and read by the robot on both backends.
+        self.extra_cameras: dict = self._make_extra_cameras()
+        self.cameras: dict = {**self.hand_cameras, **self.extra_cameras}
         self._lower: np.ndarray | None = None
         self._upper: np.ndarray | None = None
         self._last_joints: np.ndarray | None = None
@@ -78,7 +81,10 @@ class GexDextac(Robot):
         for f in FINGERS:
             for s in STEREO_SIDES:
                 shapes[tactile_camera(f, s)] = (*self.config.tactile_hw, 3)
-        return {k: shapes[k] for k in CAMERAS}
+        shapes = {k: shapes[k] for k in CAMERAS}
+        for name, cam in self.config.cameras.items():
+            shapes[name] = (int(cam.height), int(cam.width), 3)
+        return shapes
 
     @property
     def observation_features(self) -> dict:
@@ -127,6 +133,7 @@ class GexDextac(Robot):
             self._open_marker_log(params)
         self.world.extra["max_held_sensor_frames"] = self.config.max_held_sensor_frames  # the teleop's reads too
         try:
+            self._connect_extra_cameras()
             if calibrate and not self.is_calibrated:
                 self.calibrate()  # first time: the backend then opens the fingertip cameras too
             self.configure()
@@ -143,6 +150,28 @@ class GexDextac(Robot):
         from lerobot_dextac.robots.gex_dextac import real_backend
 
         return real_backend.make_hand_cameras(self.config.real)
+
+    def _make_extra_cameras(self) -> dict:
+        if not self.config.cameras:
+            return {}
+        from lerobot.cameras.utils import make_cameras_from_configs
+
+        return make_cameras_from_configs(self.config.cameras)
+
+    def _connect_extra_cameras(self) -> None:
+        for name, cam in self.extra_cameras.items():
+            try:
+                cam.connect()
+            except Exception as err:
+                raise RuntimeError(f"extra camera {name!r} ({type(cam).__name__}) did not connect: {err}") from err
+
+    def _disconnect_extra_cameras(self) -> None:
+        for name, cam in self.extra_cameras.items():
+            try:
+                if getattr(cam, "is_connected", False):
+                    cam.disconnect()
+            except Exception as err:  # the others still get closed
+                logger.error("could not disconnect extra camera %r: %s", name, err)
 
     def _make_backend(self):
         cfg = self.config
@@ -169,7 +198,8 @@ class GexDextac(Robot):
         shared = {"fixed_camera_hw": cfg.fixed_camera_hw, "tactile_hw": cfg.tactile_hw, "fps": cfg.fps,
                   "teaching": cfg.mode == "teaching", "motor_settings": cfg.servo,
                   "calibration_fpath": str(self.calibration_fpath)}
-        return real_backend.RealHandBackend(real_backend.RealBackendConfig(**wiring, **shared), cameras=self.cameras)
+        return real_backend.RealHandBackend(real_backend.RealBackendConfig(**wiring, **shared),
+                                            cameras=self.hand_cameras)
 
     def _open_marker_log(self, params: dict) -> None:
         from lerobot_dextac import marker_log
@@ -186,6 +216,7 @@ class GexDextac(Robot):
         if self._marker_log is not None:
             self._marker_log.close()
             self._marker_log = None
+        self._disconnect_extra_cameras()
         if self.backend is None:
             return
         try:
@@ -243,6 +274,12 @@ class GexDextac(Robot):
             for s in STEREO_SIDES:
                 obs[tactile_camera(f, s)] = np.ascontiguousarray(tip.images[s], dtype=np.uint8)
         obs[FIXED_CAMERA] = np.ascontiguousarray(state.fixed_rgb, dtype=np.uint8)
+        for name, cam in self.extra_cameras.items():
+            try:
+                obs[name] = cam.async_read()
+            except Exception as err:
+                self._make_safe()
+                raise sim_backend.SensorFault(f"extra camera {name!r} delivered no frame: {err}") from err
         if self._marker_log is not None:
             self._marker_log.append(np.array([obs[k] for k in STATE_KEYS], dtype=np.float32),
                                     {f: state.fingertips[f].markers_mm for f in FINGERS})

@@ -290,11 +290,14 @@ class SimHandBackend:
         if (hold_frames is None and not self.new_demo_after_pause_s and not _ANNOUNCEMENTS_SEEN["any"]
                 and self.hold_count == int(SILENT_LISTENER_WARN_S * CONTROL_HZ)):
             logger.warning(
-                "gex_kinesthetic: demonstration %d ended %.0f s ago and no \"Recording episode N\" log line of "
+                'gex_kinesthetic: demonstration %d ended %.0f s ago and no "Recording episode N" log line of '
                 "lerobot-record has been seen in this process, so no new demonstration starts; the hand holds "
-                "still. If lerobot-record is running, its announcement changed (lerobot_dextac/lerobot_compat/recording.py): "
+                "still. If lerobot-record is running, its announcement changed "
+                "(lerobot_dextac/lerobot_compat/recording.py): "
                 "set --teleop.hold_frames=N or --teleop.new_demo_after_pause_s=S to mark episode boundaries.",
-                self.demo_index, SILENT_LISTENER_WARN_S)
+                self.demo_index,
+                SILENT_LISTENER_WARN_S,
+            )
 
     def _new_teacher(self) -> None:
         from lerobot_dextac.sim import teacher as teacher_mod

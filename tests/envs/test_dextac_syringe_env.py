@@ -41,7 +41,7 @@ def test_config_import_is_cheap():
     """Plugin discovery imports the config on every LeRobot CLI call: no MuJoCo / Pinocchio then."""
     code = ("import sys, lerobot_dextac.envs.configs; "
             "print(sorted(m for m in ('mujoco', 'pinocchio') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300).stdout
     assert out.strip() == "[]"
 
 

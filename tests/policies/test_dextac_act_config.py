@@ -30,7 +30,7 @@ def test_registered_with_lerobot_and_import_is_cheap():
         "assert 'lerobot_dextac.policies.dextac_act.modeling_dextac_act' not in sys.modules; "
         "assert 'dextac_absolute_joint_actions' in ProcessorStepRegistry.list()"
     )
-    subprocess.run([sys.executable, "-c", code], check=True)
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
 
 
 def test_paper_defaults():

@@ -355,6 +355,6 @@ def test_viz_web_serves_a_viewer_for_a_remote_browser(cli_demos):
         proc.wait(timeout=30)
     time.sleep(1)
     left = subprocess.run(
-        ["pgrep", "-f", "--", f"web-viewer-port {web}"], capture_output=True, text=True
+        ["pgrep", "-f", "--", f"web-viewer-port {web}"], capture_output=True, text=True, timeout=30
     ).stdout.split()
     assert not left, f"the rerun viewer outlived lerobot-dextac-viz: {left}"

@@ -124,98 +124,29 @@ class TactileController:
         cop_mm: (3, 2) or (6,) measured CoP C_t, mm, sensor frame, or None.
         """
         cfg = self.config
-        q_t = _as_vector(q_t, (N_JOINTS,), "q_t")
-        action = _as_vector(action, (ACTION_DIM,), "action")
-        f_t = np.full(3, np.nan) if force_n is None else _as_vector(force_n, (3,), "force_n")
-        c_t = np.full((3, 2), np.nan) if cop_mm is None else _as_vector(cop_mm, None, "cop_mm").reshape(-1)
-        if c_t.size != 6:
-            raise ValueError(f"cop_mm must have shape (3, 2) or (6,), got {np.shape(cop_mm)}")
-        c_t = c_t.reshape(3, 2)
-        q_d = action[JOINT_SLICE].copy()
-        f_d = action[FORCE_SLICE]
-        c_d = action[COP_SLICE].reshape(3, 2)
-
+        q_t, q_d, f_d, c_d, f_t, c_t = self._inputs(q_t, action, force_n, cop_mm)
         reasons: list[str | None] = [None, None, None]
         modes = [cfg.mode] * 3
         hold_source = self._hold_pose(q_t)
-        for i, idx in enumerate(self._finger_idx):
-            if not np.all(np.isfinite(q_d[idx])):
-                # No usable joint target from the policy: keep the finger where it is.
-                reasons[i] = f"q_d not finite: {q_d[idx].tolist()}, holding current joints"
-                q_d[idx] = hold_source[idx]
-                modes[i] = "hold"
-        q_d = self.kin.clip(q_d)  # the policy's targets never leave the joint limits
+        q_d = self._joint_targets(q_d, hold_source, reasons, modes)
 
+        # Eq. 8: the position command per fingertip; eqs. 9-10 move it along the normal and the tangent plane.
         x_p, rot, jacs = self.kin.fk_and_jacobians(q_d)
-        normals = rot[:, :, 2]
-        x_f = x_p.copy()
-        x_r = x_p.copy()
-        stiffness = np.full(3, np.nan)
-        force_limit = np.full(3, np.nan)
-        force_ok = np.isfinite(f_t)
-        in_contact = force_ok & (np.nan_to_num(f_t, nan=0.0) > cfg.contact_force_threshold_n)
-        needs_ik = np.zeros(3, dtype=bool)
-
+        x_f, x_r = x_p.copy(), x_p.copy()
+        stiffness, force_limit = np.full(3, np.nan), np.full(3, np.nan)
+        in_contact = np.isfinite(f_t) & (np.nan_to_num(f_t, nan=0.0) > cfg.contact_force_threshold_n)
         for i in range(3):
             if modes[i] in ("position", "hold"):
                 continue
-            if not force_ok[i]:
-                reasons[i] = f"force reading not finite: {f_t[i]!r} N, position mode"
-            elif not np.isfinite(f_d[i]):
-                reasons[i] = f"F_d not finite: {f_d[i]!r}, position mode"
-            elif modes[i] == "force_cop" and not np.all(np.isfinite(c_t[i])):
-                reasons[i] = f"CoP reading not finite: {c_t[i].tolist()} mm, position mode"
-            elif modes[i] == "force_cop" and not np.all(np.isfinite(c_d[i])):
-                reasons[i] = f"C_d not finite: {c_d[i].tolist()}, position mode"
+            reasons[i] = _fallback_reason(modes[i], f_t[i], f_d[i], c_t[i], c_d[i])
             if reasons[i] is not None:
                 modes[i] = "position"
                 continue
-            # Eq. 9: along the outward normal (+z presses into the object).
-            direction = normals[i]
-            if modes[i] == "force_cop" and in_contact[i] and cfg.cop_force_direction == "contact_normal":
-                direction = rot[i] @ _dome_normal(c_t[i])
-            k = self._stiffness(jacs[i], i, direction)
-            stiffness[i] = k
-            force_limit[i] = servo_force_limit(jacs[i], self._torque_limit[i], direction)
-            depth = min(np.clip(f_d[i], 0.0, cfg.max_force_n) / k, cfg.max_normal_correction_m)
-            x_f[i] = x_p[i] + depth * direction
-            x_r[i] = x_f[i]
-            # Eq. 10, only in contact and towards a C_d taught in contact: a CoP away from contact means
-            # nothing (the gel reads the defined no-contact CoP), and a C_d that comes with an F_d below the
-            # CoP floor was never a contact location (the policy's CoP loss skips such frames).
-            if modes[i] == "force_cop" and in_contact[i] and cop_is_valid(f_d[i]):
-                shift = (-cfg.cop_gain * 1e-3) * (c_d[i] - c_t[i])  # sensor-frame (x, y), m
-                n = np.hypot(shift[0], shift[1])
-                if n > cfg.max_tangential_correction_m:
-                    shift *= cfg.max_tangential_correction_m / n
-                x_r[i] = x_f[i] + rot[i][:, 0] * shift[0] + rot[i][:, 1] * shift[1]
-            needs_ik[i] = bool(np.any(x_r[i] != x_p[i]))
+            x_f[i], x_r[i], stiffness[i], force_limit[i] = self._tactile_reference(
+                i, modes[i], bool(in_contact[i]), x_p[i], rot[i], jacs[i], f_d[i], c_d[i], c_t[i])
+        needs_ik = np.array([bool(np.any(x_r[i] != x_p[i])) for i in range(3)])
 
-        q_target = q_d.copy()
-        residual = np.zeros(3)
-        if needs_ik.any():
-            res = self.kin.ik_fingers(
-                x_r,
-                q_d,
-                needs_ik,
-                max_iters=cfg.ik_max_iters,
-                tol_m=cfg.ik_tol_m,
-                damping=cfg.ik_damping_m,
-            )
-            residual = res.residual_m
-            for i in np.flatnonzero(needs_ik):
-                idx = self._finger_idx[i]
-                if residual[i] > cfg.ik_max_residual_m:
-                    # Out of reach (workspace or joint limits): hold rather than chase a wrong pose.
-                    q_target[idx] = hold_source[idx]
-                    reasons[i] = (
-                        f"x_r out of reach: IK residual {residual[i] * 1e3:.2f} mm > "
-                        f"{cfg.ik_max_residual_m * 1e3:.2f} mm, holding current joints"
-                    )
-                    modes[i] = "hold"
-                else:
-                    q_target[idx] = res.q[idx]
-        q_target = self.kin.clip(q_target)
+        q_target, residual = self._solve_ik(x_r, q_d, needs_ik, hold_source, reasons, modes)
         self._last_q_target = q_target.copy()
         self._log_reasons(reasons)
 
@@ -236,6 +167,71 @@ class TactileController:
             finger_modes=tuple(modes),
             fallback={FINGERS[i]: r for i, r in enumerate(reasons) if r is not None},
         )
+
+    # ------------------------------------------------------------------ the step's parts
+    @staticmethod
+    def _inputs(q_t, action, force_n, cop_mm):
+        """(q_t, q_d, F_d, C_d (3, 2), F_t, C_t (3, 2)) as float arrays; a missing reading is NaN."""
+        q_t = _as_vector(q_t, (N_JOINTS,), "q_t")
+        action = _as_vector(action, (ACTION_DIM,), "action")
+        f_t = np.full(3, np.nan) if force_n is None else _as_vector(force_n, (3,), "force_n")
+        c_t = np.full((3, 2), np.nan) if cop_mm is None else _as_vector(cop_mm, None, "cop_mm").reshape(-1)
+        if c_t.size != 6:
+            raise ValueError(f"cop_mm must have shape (3, 2) or (6,), got {np.shape(cop_mm)}")
+        q_d, f_d, c_d = action[JOINT_SLICE].copy(), action[FORCE_SLICE], action[COP_SLICE].reshape(3, 2)
+        return q_t, q_d, f_d, c_d, f_t, c_t.reshape(3, 2)
+
+    def _joint_targets(self, q_d, hold_source, reasons, modes) -> np.ndarray:
+        """The policy's joint targets within the joint limits; a finger without a finite target holds."""
+        for i, idx in enumerate(self._finger_idx):
+            if not np.all(np.isfinite(q_d[idx])):
+                reasons[i] = f"q_d not finite: {q_d[idx].tolist()}, holding current joints"
+                q_d[idx] = hold_source[idx]
+                modes[i] = "hold"
+        return self.kin.clip(q_d)
+
+    def _tactile_reference(self, i, mode, in_contact, x_p, rot, jac, f_d, c_d, c_t):
+        """(x_f, x_r, K, servo force limit) of finger ``i``: eq. 9 along the push direction, then eq. 10."""
+        cfg = self.config
+        # Eq. 9: along the outward normal (+z presses into the object).
+        direction = rot[:, 2]
+        if mode == "force_cop" and in_contact and cfg.cop_force_direction == "contact_normal":
+            direction = rot @ _dome_normal(c_t)
+        k = self._stiffness(jac, i, direction)
+        limit = servo_force_limit(jac, self._torque_limit[i], direction)
+        depth = min(np.clip(f_d, 0.0, cfg.max_force_n) / k, cfg.max_normal_correction_m)
+        x_f = x_p + depth * direction
+        x_r = x_f
+        # Eq. 10, only in contact and towards a C_d taught in contact: a CoP away from contact means
+        # nothing (the gel reads the defined no-contact CoP), and a C_d that comes with an F_d below the
+        # CoP floor was never a contact location (the policy's CoP loss skips such frames).
+        if mode == "force_cop" and in_contact and cop_is_valid(f_d):
+            shift = (-cfg.cop_gain * 1e-3) * (c_d - c_t)  # sensor-frame (x, y), m
+            n = np.hypot(shift[0], shift[1])
+            if n > cfg.max_tangential_correction_m:
+                shift *= cfg.max_tangential_correction_m / n
+            x_r = x_f + rot[:, 0] * shift[0] + rot[:, 1] * shift[1]
+        return x_f, x_r, k, limit
+
+    def _solve_ik(self, x_r, q_d, needs_ik, hold_source, reasons, modes) -> tuple[np.ndarray, np.ndarray]:
+        """(joint targets, IK residual per finger, m): damped least squares towards x_r for the fingers that
+        moved; a finger whose x_r is out of reach holds rather than chase a wrong pose."""
+        cfg = self.config
+        q_target, residual = q_d.copy(), np.zeros(3)
+        if needs_ik.any():
+            res = self.kin.ik_fingers(x_r, q_d, needs_ik, max_iters=cfg.ik_max_iters, tol_m=cfg.ik_tol_m,
+                                      damping=cfg.ik_damping_m)
+            residual = res.residual_m
+            for i in np.flatnonzero(needs_ik):
+                idx = self._finger_idx[i]
+                if residual[i] > cfg.ik_max_residual_m:
+                    q_target[idx] = hold_source[idx]
+                    reasons[i] = (f"x_r out of reach: IK residual {residual[i] * 1e3:.2f} mm > "
+                                  f"{cfg.ik_max_residual_m * 1e3:.2f} mm, holding current joints")
+                    modes[i] = "hold"
+                else:
+                    q_target[idx] = res.q[idx]
+        return self.kin.clip(q_target), residual
 
     # ------------------------------------------------------------------ helpers
     def _stiffness(self, jac: np.ndarray, i: int, normal: np.ndarray) -> float:
@@ -265,6 +261,19 @@ class TactileController:
                 else:
                     logger.info("tactile controller, %s: back to %s mode", FINGERS[i], self.config.mode)
             self._last_reasons[i] = kind
+
+
+def _fallback_reason(mode: str, f_t: float, f_d: float, c_t: np.ndarray, c_d: np.ndarray) -> str | None:
+    """Why a finger in a force mode falls back to position control this step (None: it does not)."""
+    if not np.isfinite(f_t):
+        return f"force reading not finite: {f_t!r} N, position mode"
+    if not np.isfinite(f_d):
+        return f"F_d not finite: {f_d!r}, position mode"
+    if mode == "force_cop" and not np.all(np.isfinite(c_t)):
+        return f"CoP reading not finite: {c_t.tolist()} mm, position mode"
+    if mode == "force_cop" and not np.all(np.isfinite(c_d)):
+        return f"C_d not finite: {c_d.tolist()}, position mode"
+    return None
 
 
 def _dome_normal(cop_mm: np.ndarray) -> np.ndarray:

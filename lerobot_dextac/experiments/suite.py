@@ -141,9 +141,15 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
     # Every scale field that can change a result is in each stage's configuration hash; how often a
     # training checkpoints cannot, so a run made before that field existed stays reusable.
     common = {"scale": {k: v for k, v in asdict(scale).items() if k not in NOT_IN_HASH}}
-    stages: list[Stage] = []
+    demo_stages = _demo_stages(scale, common, workers)
+    dataset = _dataset_stage(scale, common, out, demo_stages)
+    train_stages = _train_stages(scale, common, out, dataset)
+    return [*demo_stages, dataset, *train_stages.values(), *_eval_stages(suite, scale, common, out, workers,
+                                                                           train_stages)]
 
-    # 1. Taught demonstrations, one dataset per size.
+
+def _demo_stages(scale: Scale, common: dict, workers: int) -> list[Stage]:
+    """1. Taught demonstrations, one dataset per size."""
     demo_stages = []
     for size in TRAIN_SIZES_ML:
         seeds = demo_seeds(size, scale.demos_per_size)
@@ -181,9 +187,12 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
             cost_s=len(seeds) * (8.0 if scale.demo_max_frames else 30.0) + 10.0,
         )
         demo_stages.append(st)
-    stages += demo_stages
+    return demo_stages
 
-    # 2. One training dataset: LeRobot's aggregate of the three, then the paper's 0.5 degree filter.
+
+
+def _dataset_stage(scale: Scale, common: dict, out: Path, demo_stages: list[Stage]) -> Stage:
+    """2. One training dataset: LeRobot's aggregate of the sizes, then the paper's 0.5 degree filter."""
     ds_cfg = {**common, "inputs": [s.hash for s in demo_stages], "threshold_deg": 0.5}
 
     def run_dataset(d: Path, st: Stage):
@@ -214,9 +223,12 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
         return "" if info.get("total_episodes") == want else f"{info.get('total_episodes')} episodes, {want} wanted"
 
     dataset = Stage("dataset", ds_cfg, run_dataset, check_dataset, cost_s=20.0 + 2.0 * scale.demos_per_size)
-    stages.append(dataset)
+    return dataset
 
-    # 3. Two networks on the same data.
+
+
+def _train_stages(scale: Scale, common: dict, out: Path, dataset: Stage) -> dict[str, Stage]:
+    """3. Two networks on the same data."""
     train_stages = {}
     for network, yaml in NETWORK_CONFIGS.items():
         cfg = {**common, "input": dataset.hash, "config_file": yaml, "config_text": (_config_dir() / yaml).read_text()}
@@ -260,9 +272,13 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
             cost_s=30.0 + scale.train_steps * scale.batch_size * 0.17,
         )
         train_stages[network] = st
-        stages.append(st)
+    return train_stages
 
-    # 4. lerobot-eval per policy and size.
+
+def _eval_stages(suite: str, scale: Scale, common: dict, out: Path, workers: int,
+                 train_stages: dict[str, Stage]) -> list[Stage]:
+    """4. lerobot-eval per policy and size."""
+    stages: list[Stage] = []
     for policy in POLICIES:
         for size in eval_sizes(suite):
             seeds = eval_seeds(size, scale.trials(size))

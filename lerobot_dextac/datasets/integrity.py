@@ -256,7 +256,7 @@ def check_dataset(
     """Run every check; returns a report (``report.ok``, ``report.failures``)."""
     from lerobot.datasets import LeRobotDataset
 
-    from lerobot_dextac.datasets.schema import BIOTIP_META, cop_valid_flags, read_biotip_meta, read_episode_log
+    from lerobot_dextac.datasets.schema import BIOTIP_META, read_biotip_meta, read_episode_log
 
     root = Path(root)
     ds = LeRobotDataset(repo_id, root=root)
@@ -302,82 +302,98 @@ def check_dataset(
             fail.append(f"episode {ep}: {len(rows)} rows, metadata says {length}")
         if expected_frames is not None and expected_frames.get(ep, length) != length:
             fail.append(f"episode {ep}: {length} frames, the recording log says {expected_frames[ep]}")
-        for key in ds.meta.video_keys:
-            path = root / ds.meta.get_video_file_path(ep, key)
-            if path not in file_times:
-                file_times[path] = video_frame_times_s(path)
-            seg = segments[ep]
-            n = video_frames_in_episode(
-                file_times[path], float(seg[f"videos/{key}/from_timestamp"]), float(seg[f"videos/{key}/to_timestamp"])
-            )
-            if n != length:
-                fail.append(
-                    f"episode {ep}: {key} holds {n} video frames for its {length} frames (an encoder that "
-                    "fell behind drops frames, and the later ones then show earlier moments)"
-                )
+        fail += _video_failures(ds, root, ep, length, segments[ep], file_times)
         fi = data["frame_index"][rows]
         if not np.array_equal(fi, np.arange(len(rows))):
             fail.append(f"episode {ep}: frame_index is not 0..{len(rows) - 1}")
         ts = data["timestamp"][rows]
         if not np.allclose(ts, np.arange(len(rows)) / FPS, atol=1e-4):
             fail.append(f"episode {ep}: timestamps are not frame_index/{FPS} s")
-        for column in ("observation.state", "action"):
-            problem = cop_label_problem(np.asarray(data[column][rows], np.float64), names, tactile)
-            if problem:
-                fail.append(f"episode {ep}: {column} {problem}")
-        if has_flags and not np.array_equal(
-            data[COP_VALID_KEY][rows], cop_valid_flags(data["observation.state"][rows], names)
-        ):
-            fail.append(f"episode {ep}: {COP_VALID_KEY} disagrees with the stored forces (tactile.biotip.cop_is_valid)")
+        episode = {c: data[c][rows] for c in cols}
+        fail += [f"episode {ep}: {m}" for m in _label_failures(episode, names, tactile, has_flags)]
         if has_markers:
-            clouds = stored_clouds({k: data[k][rows] for k in marker_keys}, tactile)
-            errs = force_cop_errors(data["observation.state"][rows], names, clouds, tactile)
-            rep.max_force_dev_n = max(rep.max_force_dev_n, float(errs["force_dev_n"].max(initial=0.0)))
-            rep.max_cop_dev_mm = max(rep.max_cop_dev_mm, float(errs["cop_dev_mm"].max(initial=0.0)))
-            rep.max_force_err_n = max(rep.max_force_err_n, float(errs["force_n"].max(initial=0.0)))
-            rep.max_cop_err_mm = max(rep.max_cop_err_mm, float(errs["cop_mm"].max(initial=0.0)))
-            bad = np.flatnonzero((errs["force_n"] > FORCE_TOL_N).any(1) | (errs["cop_mm"] > COP_TOL_MM).any(1))
-            if len(bad):
-                r = int(bad[0])
-                fail.append(
-                    f"episode {ep}: {len(bad)} frames (first: {r}) whose stored force/CoP differ from eqs. "
-                    f"(3)-(4) on the stored markers by up to {errs['force_n'][r].max():.4f} N / "
-                    f"{errs['cop_mm'][r].max():.4f} mm"
-                )
-        # Tactile images during contact: a few frames with the largest total force.
-        state = data["observation.state"][rows]
-        total = sum(state[:, idx[f"{f}.force_n"]] for f in FINGERS)
-        contact = np.flatnonzero(total > CONTACT_FORCE_N)
-        if len(contact) == 0:
-            fail.append(f"episode {ep}: no frame with contact force > {CONTACT_FORCE_N} N")
-            continue
-        if image_frames_per_episode <= 0:
-            continue  # images not checked (a slice [-0:] would take every contact frame)
-        picks = contact[np.argsort(total[contact])[-image_frames_per_episode:]]
-        items = {}
-        for r in picks:
-            item = ds[int(rows[r])]
-            rep.contact_frames_checked += 1
-            for f in FINGERS:
-                force = state[:, idx[f"{f}.force_n"]]
-                r0 = int(np.argmin(force))  # this finger's least-pressed frame is the reference image
-                if force[r] - force[r0] <= CONTACT_FORCE_N:
-                    continue  # this finger is not the one pressing harder here
-                if r0 not in items:
-                    items[r0] = ds[int(rows[r0])]
-                for side in ("left", "right"):
-                    key = f"observation.images.{tactile_camera(f, side)}"
-                    img, img0 = _gray(item[key]), _gray(items[r0][key])
-                    if img.std() < IMAGE_MIN_STD:
-                        fail.append(f"episode {ep} frame {r}: {key} is blank during contact (std {img.std():.2f})")
-                    elif int((np.abs(img - img0) > IMAGE_CHANGE_LEVELS).sum()) < max(
-                        4, IMAGE_MIN_CHANGED_FRACTION * img.size
-                    ):
-                        fail.append(
-                            f"episode {ep} frame {r}: {key} looks the same at {force[r]:.2f} N as at "
-                            f"{force[r0]:.2f} N (frame {r0})"
-                        )
+            fail += [f"episode {ep}: {m}" for m in _marker_failures(rep, episode, names, marker_keys, tactile)]
+        fail += _image_failures(rep, ds, ep, episode["observation.state"], rows, idx, image_frames_per_episode)
     return rep
+
+
+def _video_failures(ds, root: Path, ep: int, length: int, segment: dict, file_times: dict) -> list[str]:
+    """Each video file must hold one frame per row of the episode (counted from its packets, nothing decoded)."""
+    failures = []
+    for key in ds.meta.video_keys:
+        path = root / ds.meta.get_video_file_path(ep, key)
+        if path not in file_times:
+            file_times[path] = video_frame_times_s(path)
+        n = video_frames_in_episode(file_times[path], float(segment[f"videos/{key}/from_timestamp"]),
+                                    float(segment[f"videos/{key}/to_timestamp"]))
+        if n != length:
+            failures.append(f"episode {ep}: {key} holds {n} video frames for its {length} frames (an encoder that "
+                            "fell behind drops frames, and the later ones then show earlier moments)")
+    return failures
+
+
+def _label_failures(episode: dict, names: list[str], tactile: dict | None, has_flags: bool) -> list[str]:
+    """No CoP without contact or off the gel, in state and action; validity flags that agree with the forces."""
+    from lerobot_dextac.datasets.schema import cop_valid_flags
+
+    failures = []
+    for column in ("observation.state", "action"):
+        problem = cop_label_problem(np.asarray(episode[column], np.float64), names, tactile)
+        if problem:
+            failures.append(f"{column} {problem}")
+    if has_flags and not np.array_equal(episode[COP_VALID_KEY], cop_valid_flags(episode["observation.state"], names)):
+        failures.append(f"{COP_VALID_KEY} disagrees with the stored forces (tactile.biotip.cop_is_valid)")
+    return failures
+
+
+def _marker_failures(rep: IntegrityReport, episode: dict, names: list[str], marker_keys: list[str],
+                     tactile: dict | None) -> list[str]:
+    """Stored force/CoP against the gated eqs. (2)-(4) on the stored clouds; the report keeps the largest errors."""
+    clouds = stored_clouds({k: episode[k] for k in marker_keys}, tactile)
+    errs = force_cop_errors(episode["observation.state"], names, clouds, tactile)
+    rep.max_force_dev_n = max(rep.max_force_dev_n, float(errs["force_dev_n"].max(initial=0.0)))
+    rep.max_cop_dev_mm = max(rep.max_cop_dev_mm, float(errs["cop_dev_mm"].max(initial=0.0)))
+    rep.max_force_err_n = max(rep.max_force_err_n, float(errs["force_n"].max(initial=0.0)))
+    rep.max_cop_err_mm = max(rep.max_cop_err_mm, float(errs["cop_mm"].max(initial=0.0)))
+    bad = np.flatnonzero((errs["force_n"] > FORCE_TOL_N).any(1) | (errs["cop_mm"] > COP_TOL_MM).any(1))
+    if not len(bad):
+        return []
+    r = int(bad[0])
+    return [f"{len(bad)} frames (first: {r}) whose stored force/CoP differ from eqs. (3)-(4) on the stored markers "
+            f"by up to {errs['force_n'][r].max():.4f} N / {errs['cop_mm'][r].max():.4f} mm"]
+
+
+def _image_failures(rep: IntegrityReport, ds, ep: int, state: np.ndarray, rows: np.ndarray, idx: dict,
+                    frames: int) -> list[str]:
+    """Tactile images during contact (the ``frames`` frames of largest total force): not blank, and unlike the
+    pressing finger's least-pressed frame."""
+    total = sum(state[:, idx[f"{f}.force_n"]] for f in FINGERS)
+    contact = np.flatnonzero(total > CONTACT_FORCE_N)
+    if len(contact) == 0:
+        return [f"episode {ep}: no frame with contact force > {CONTACT_FORCE_N} N"]
+    if frames <= 0:
+        return []  # images not checked (a slice [-0:] would take every contact frame)
+    failures, items = [], {}
+    for r in contact[np.argsort(total[contact])[-frames:]]:
+        item = ds[int(rows[r])]
+        rep.contact_frames_checked += 1
+        for f in FINGERS:
+            force = state[:, idx[f"{f}.force_n"]]
+            r0 = int(np.argmin(force))  # this finger's least-pressed frame is the reference image
+            if force[r] - force[r0] <= CONTACT_FORCE_N:
+                continue  # this finger is not the one pressing harder here
+            if r0 not in items:
+                items[r0] = ds[int(rows[r0])]
+            for side in ("left", "right"):
+                key = f"observation.images.{tactile_camera(f, side)}"
+                img, img0 = _gray(item[key]), _gray(items[r0][key])
+                changed = int((np.abs(img - img0) > IMAGE_CHANGE_LEVELS).sum())
+                if img.std() < IMAGE_MIN_STD:
+                    failures.append(f"episode {ep} frame {r}: {key} is blank during contact (std {img.std():.2f})")
+                elif changed < max(4, IMAGE_MIN_CHANGED_FRACTION * img.size):
+                    failures.append(f"episode {ep} frame {r}: {key} looks the same at {force[r]:.2f} N as at "
+                                    f"{force[r0]:.2f} N (frame {r0})")
+    return failures
 
 
 def main(argv: list[str] | None = None) -> int:

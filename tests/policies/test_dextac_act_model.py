@@ -220,7 +220,8 @@ def test_bf16_autocast_training_matches_float32_loss_curve(dextac_dataset):
         losses = train(policy, pre, dextac_dataset, steps=5)
         curves[autocast] = np.array([d["l1_loss"] for d in losses])
     rel = np.abs(curves[True] - curves[False]) / curves[False]
-    assert rel.max() < 0.05, (curves, rel)
+    # Measured 0.44 % at most over the 5 steps (AMD EPYC with AVX-512 bf16, docs/policy.md): a 3x margin.
+    assert rel.max() < 0.015, (curves, rel)
 
 
 def test_checkpoint_reload_gives_identical_actions(dextac_dataset, tmp_path):

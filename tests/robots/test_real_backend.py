@@ -84,7 +84,8 @@ def test_connect_teaching_configures_motors_and_reads_state(rig):
             assert tip.images["left"].shape == (*DEFAULT_IMAGE_HW, 3) and tip.images["left"].dtype == np.uint8
         true = read_markers(pressed, REF)
         assert true.force_n > 0.5
-        assert abs(state.fingertips["index"].force_n - true.force_n) < 0.03 * true.force_n
+        # 0.2 % and 0.05 mm published with exact calibration (docs/real_hand.md); 0.05 % and 0.04 mm measured.
+        assert abs(state.fingertips["index"].force_n - true.force_n) < 0.006 * true.force_n
         assert np.linalg.norm(state.fingertips["index"].cop_mm - true.cop_mm) < 0.15
         assert state.fingertips["thumb"].force_n == pytest.approx(0.0, abs=1e-6)
 

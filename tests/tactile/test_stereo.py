@@ -223,7 +223,8 @@ def test_sudden_press_in_one_frame_is_recovered_from_the_neighbours():
     assert frame.reading.n_valid == N_MARKERS
     assert np.nanmax(_errors(frame, truth)) < 0.05
     true = read_markers(truth, REF)
-    assert abs(frame.force_n - true.force_n) < 0.03 * true.force_n
+    # 0.2 % published for this case (docs/real_hand.md, "Accuracy"; 0.21 % measured): a 3x margin.
+    assert abs(frame.force_n - true.force_n) < 0.006 * true.force_n
 
 
 def test_extreme_jump_masks_rather_than_invents():

@@ -101,6 +101,57 @@ def demo_frames(robot, teleop, max_frames: int | None = None):
             return
 
 
+# What the demos' sidecar log keeps of each demonstration's outcome record.
+EPISODE_LOG_OUTCOME_KEYS = ("outcome", "reason", "plunger_fraction", "physics_version", "barrel_slip_mm")
+
+
+def _open_dataset(root: Path, repo_id: str, features: dict, resume: bool, use_videos: bool,
+                  image_writer_threads: int, writer: dict):
+    """A new LeRobotDataset at ``root``, or (``resume``) the DexTac dataset already there; anything else at
+    ``root`` is an error raised before anything is written."""
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_dextac.datasets.schema import check_root
+
+    exists = check_root(root, features)
+    if exists and not resume:
+        raise FileExistsError(f"dataset root {str(root)!r} already holds a DexTac dataset; pass --resume to append "
+                              "to it or choose a new --root")
+    if exists:
+        return LeRobotDataset.resume(repo_id, root=root, image_writer_threads=image_writer_threads, **writer)
+    if root.is_dir():
+        root.rmdir()  # empty folder: LeRobot's create wants to make it itself
+    return LeRobotDataset.create(repo_id, FPS, features, root=root, robot_type="gex_dextac", use_videos=use_videos,
+                                 image_writer_threads=image_writer_threads, **writer)
+
+
+def _dataset_frame(features: dict, obs: dict, action: dict, clouds: dict, refs: dict, task: str) -> dict:
+    """One dataset frame: LeRobot's ``build_dataset_frame`` of the observation and action, plus the marker
+    clouds (int16 displacements and masks) and the CoP validity flags."""
+    from lerobot.utils.constants import ACTION, OBS_STATE, OBS_STR
+    from lerobot.utils.feature_utils import build_dataset_frame
+
+    frame = {**build_dataset_frame(features, obs, prefix=OBS_STR),
+             **build_dataset_frame(features, action, prefix=ACTION), "task": task}
+    for f in FINGERS:
+        frame[marker_cloud_key(f)], frame[marker_valid_key(f)] = encode_marker_cloud(clouds[f], refs[f])
+    frame[COP_VALID_KEY] = cop_valid_flags(frame[OBS_STATE])
+    return frame
+
+
+def _save_episode(dataset, root: Path, repo_id: str, entry: dict, image_writer_threads: int, writer: dict):
+    """Save the episode, close its files and reopen the dataset (returned): a crash from here on (kill -9, a
+    power cut) cannot take this episode with it, about 0.1 s per episode. Then its line in the sidecar log."""
+    from lerobot.datasets import LeRobotDataset
+
+    dataset.save_episode()
+    dataset.finalize()
+    dataset = LeRobotDataset.resume(repo_id, root=root, image_writer_threads=image_writer_threads, **writer)
+    with open(root / EPISODES_META, "a") as fh:
+        fh.write(json.dumps(entry) + "\n")
+    return dataset
+
+
 @fast_episode_writes()  # LeRobot's writer without its per-episode metadata overheads (lerobot_compat)
 def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, start: str = "open",
                 image_hw: tuple[int, int] = DEFAULT_IMAGE_HW, seed: int = 0, use_videos: bool = False,
@@ -114,29 +165,15 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
     gets the new episodes appended (seeds continue after its last episode); any other existing content
     at ``root`` is an error and stays untouched.
     """
-    from lerobot.datasets import LeRobotDataset
-    from lerobot.utils.constants import ACTION, OBS_STATE, OBS_STR
-    from lerobot.utils.feature_utils import build_dataset_frame
-
     from lerobot_dextac.datasets.card import write_card
-    from lerobot_dextac.datasets.schema import check_root, dataset_features
+    from lerobot_dextac.datasets.schema import dataset_features
 
     root = Path(root)
     features = dataset_features(image_hw, image_hw, use_videos=use_videos, markers=True)
     # LeRobot's video writer settings (lerobot-record's --dataset.rgb_encoder.*, streaming_encoding, ...)
     writer = {"rgb_encoder": rgb_encoder, "streaming_encoding": bool(streaming_encoding and use_videos),
               "encoder_threads": encoder_threads}
-    exists = check_root(root, features)  # raises before anything is written when root holds something else
-    if exists and not resume:
-        raise FileExistsError(f"dataset root {str(root)!r} already holds a DexTac dataset; pass --resume to append "
-                              "to it or choose a new --root")
-    if exists:
-        dataset = LeRobotDataset.resume(repo_id, root=root, image_writer_threads=image_writer_threads, **writer)
-    else:
-        if root.is_dir():
-            root.rmdir()  # empty folder: LeRobot's create wants to make it itself
-        dataset = LeRobotDataset.create(repo_id, FPS, features, root=root, robot_type="gex_dextac",
-                                        use_videos=use_videos, image_writer_threads=image_writer_threads, **writer)
+    dataset = _open_dataset(root, repo_id, features, resume, use_videos, image_writer_threads, writer)
     first = dataset.meta.total_episodes
     robot, teleop = teaching_rig(size_ml, seed + first, start, image_hw)
     log = read_episode_log(root)
@@ -158,36 +195,15 @@ def record_size(size_ml: int, episodes: int, root: str | Path, repo_id: str, sta
                 backend.next_demo()
             n = 0
             for obs, action, clouds in demo_frames(robot, teleop, max_frames):
-                frame = {**build_dataset_frame(dataset.features, obs, prefix=OBS_STR),
-                         **build_dataset_frame(dataset.features, action, prefix=ACTION), "task": task}
-                for f in FINGERS:
-                    frame[marker_cloud_key(f)], frame[marker_valid_key(f)] = encode_marker_cloud(clouds[f], refs[f])
-                frame[COP_VALID_KEY] = cop_valid_flags(frame[OBS_STATE])
-                dataset.add_frame(frame)
+                dataset.add_frame(_dataset_frame(dataset.features, obs, action, clouds, refs, task))
                 n += 1
             outcome = backend.sim.monitor.result().to_dict()
+            entry = {"episode_index": first + k, "syringe_ml": size_ml, "seed": backend.seed, "start": start,
+                     "frames": n, **{key: outcome[key] for key in EPISODE_LOG_OUTCOME_KEYS}}
             with _ctrl_c_after():
-                dataset.save_episode()
-                # Close the episode's files (parquet footers, metadata) and reopen: a crash from here on
-                # (kill -9, power cut) cannot take this episode with it. Costs about 0.1 s per episode.
-                dataset.finalize()
-                dataset = LeRobotDataset.resume(repo_id, root=root, image_writer_threads=image_writer_threads,
-                                                **writer)
+                dataset = _save_episode(dataset, root, repo_id, entry, image_writer_threads, writer)
                 frames_total += n
-                entry = {
-                    "episode_index": first + k,
-                    "syringe_ml": size_ml,
-                    "seed": backend.seed,
-                    "start": start,
-                    "frames": n,
-                    **{
-                        key: outcome[key]
-                        for key in ("outcome", "reason", "plunger_fraction", "physics_version", "barrel_slip_mm")
-                    },
-                }
                 log.append(entry)
-                with open(root / EPISODES_META, "a") as fh:
-                    fh.write(json.dumps(entry) + "\n")
             if verbose:
                 tqdm.write(
                     f"{size_ml} mL episode {first + k}: seed {backend.seed}, {n} frames, {outcome['outcome']} "

@@ -39,7 +39,8 @@ FLOAT_SLACK_MM = 1e-5  # float32 rounding of a ~10 mm coordinate (1e-6 mm) and t
 ROUNDING_SUM_SIGMAS = 6.0
 # Eq. (4)'s CoP is a mean of pressed markers, so it stays inside the gel's footprint (its outermost reference
 # marker, 9.85 mm from the dome axis) up to how far the markers slide sideways. Estimate: under 1 mm; the
-# largest tangential marker displacement in the demo datasets is measured in docs/recording.md.
+# largest tangential marker displacement in 10 demonstrations (30 mL, seeds 1000-1009) was 0.70 mm, on the
+# thumb (docs/recording.md, "Integrity check").
 GEL_EDGE_SLACK_MM = 1.0
 CONTACT_FORCE_N = 0.3  # frames above this count as "in contact" for the image check
 IMAGE_MIN_STD = 3.0  # grey levels: a blank or constant image fails

@@ -33,7 +33,8 @@ FORCE_GAIN_N_PER_MM = 0.0514
 # eqs. (3)-(4) read no contact (F = 0 N, no CoP). Estimate, from the simulated BioTip: at 0.01 mm of
 # noise per axis one frame in about 140 has one noise-pressed marker (two in the same frame: about one
 # in 40,000; three: about one in 10^8), while the lightest press the gel resolves (0.05 N on a flat plate)
-# already presses 5 markers. A real sensor with more tracker noise sets its own value (calibration file).
+# already presses 5 markers. A real sensor with more tracker noise than that needs a larger value:
+# read_markers takes it as an argument, and both backends pass this default today.
 MIN_CONTACT_MARKERS = 3
 # The CoP is valid only above this force: below it, the pressed markers' mean is dominated by which few
 # markers crossed delta. Estimate: 0.05 N on the simulated gel reads 0.015 N and its CoP is within 0.3 mm of

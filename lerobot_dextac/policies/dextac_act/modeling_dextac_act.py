@@ -40,6 +40,7 @@ from .fast_layers import (
     use_cheap_mask_dropout,
     use_dtype_keeping_batchnorm,
 )
+from .processor_dextac_act import TARGET_MASK_KEY, dextac_action_stats
 
 logger = logging.getLogger(__name__)
 
@@ -267,8 +268,6 @@ class DextacActPolicy(ACTPolicy):
     def __init__(self, config: DextacActConfig, dataset_meta=None, **kwargs):
         from lerobot_dextac.lerobot_compat import adapt_lerobot_for_dextac_act
 
-        from .processor_dextac_act import dextac_action_stats
-
         PreTrainedPolicy.__init__(self, config)
         config.validate_features()
         # lerobot-train hands ``dataset.meta.stats`` to the processors, also as an override when fine-tuning
@@ -308,8 +307,6 @@ class DextacActPolicy(ACTPolicy):
         """Eq. 5: masked L1 over the chunk (per-group weighted) + kl_weight * KL. Padded frames do not count,
         nor the CoP of a frame without contact (the preprocessor's mask, ``TARGET_MASK_KEY``): its CoP is
         the defined no-contact value, not a location to learn."""
-        from .processor_dextac_act import TARGET_MASK_KEY
-
         batch = self._model_batch(batch)
         actions_hat, (mu, log_sigma_x2) = self.model(batch)
         abs_err = (actions_hat - batch[ACTION]).abs()  # (B, chunk, 20), normalized units

@@ -29,7 +29,7 @@ from lerobot.processor.relative_action_processor import to_absolute_actions
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_dextac.features import ACTION_KEYS, COP_SLICE, FORCE_SLICE, JOINT_SLICE
-from lerobot_dextac.tactile.biotip import COP_MIN_FORCE_N, cop_is_valid
+from lerobot_dextac.tactile.biotip import cop_is_valid
 
 from .chunk_tag import chunk_id_of
 from .configuration_dextac_act import DextacActConfig, DextacFeatureError
@@ -66,10 +66,8 @@ def cop_target_mask(action: np.ndarray | torch.Tensor):
     """(..., 20) bool: True where a target dim counts, i.e. everywhere but the CoP dims of a finger whose
     target force says no contact (its CoP is the defined NO_CONTACT_COP_MM, not a location:
     tactile.biotip.cop_is_valid). Works on numpy arrays and tensors of [q|Δq, F, CoP] rows."""
-    if isinstance(action, torch.Tensor):
-        force = torch.nan_to_num(action[..., FORCE_SLICE].float(), nan=-float("inf"))
-        cop_ok = (force >= COP_MIN_FORCE_N).repeat_interleave(2, dim=-1)
-        return torch.cat([torch.ones_like(action[..., : COP_SLICE.start], dtype=torch.bool), cop_ok], dim=-1)
+    if isinstance(action, torch.Tensor):  # the preprocessor's CPU batch, before the device step
+        return torch.from_numpy(cop_target_mask(action.detach().cpu().numpy())).to(action.device)
     cop_ok = np.repeat(cop_is_valid(action[..., FORCE_SLICE]), 2, axis=-1)
     return np.concatenate([np.ones(action.shape[:-1] + (COP_SLICE.start,), bool), cop_ok], axis=-1)
 

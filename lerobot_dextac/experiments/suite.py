@@ -140,7 +140,12 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
     scale = SCALES[scale_name]
     # Every scale field that can change a result is in each stage's configuration hash; how often a
     # training checkpoints cannot, so a run made before that field existed stays reusable.
-    common = {"scale": {k: v for k, v in asdict(scale).items() if k not in NOT_IN_HASH}}
+    # The physics version too: a stage made on other physics (another MuJoCo, another constant) is refused,
+    # never reused, so one run's tables never mix two physics.
+    from lerobot_dextac.sim.physics_version import physics_version
+
+    common = {"scale": {k: v for k, v in asdict(scale).items() if k not in NOT_IN_HASH},
+              "physics_version": physics_version()}
     demo_stages = _demo_stages(scale, common, workers)
     dataset = _dataset_stage(scale, common, out, demo_stages)
     train_stages = _train_stages(scale, common, out, dataset)

@@ -32,6 +32,10 @@ def test_paper_plan_follows_the_paper_and_keeps_seeds_apart(tmp_path):
     assert (
         stages["train_dextac"].config["input"] == stages["train_no_tactile"].config["input"] == stages["dataset"].hash
     )
+    # Every stage's hash covers the physics: a run on other physics is refused, never reused.
+    from lerobot_dextac.sim.physics_version import physics_version
+
+    assert all(s.config["physics_version"] == physics_version() for s in stages.values())
     with pytest.raises(ValueError, match="unknown suite 'tables'"):
         build_stages("tables", "paper", tmp_path)
 

@@ -1,43 +1,62 @@
 #!/usr/bin/env bash
-# The main job on the simulated hand, end to end (run by `make demo`):
+# The main job on the simulated hand, end to end (run by `make demo`), in about 12 minutes on 2 CPU cores:
 #   1. record demonstrations by (scripted) hand-by-hand teaching,
-#   2. train dextac_act briefly on them,
-#   3. evaluate it with lerobot-eval under each controller mode of the paper's ablation,
-#   4. print the F/P/S outcome table.
-# Sizes are kept small so it finishes in minutes on 2 CPU cores; scale DEMO_EPISODES, TRAIN_STEPS and
-# EVAL_EPISODES up for real experiments (the paper: 30 demonstrations per size, 2k steps, 20 trials).
+#   2. the paper's tactile ablation without learning: one taught demonstration replayed by lerobot-eval on
+#      held-out seeds under each controller mode (position = w/o Tactile, force = w/o CoP, force_cop = DexTac),
+#   3. a learned smoke run: dextac_act trained briefly on the demonstrations and evaluated the same way; it
+#      checks the learning pipeline end to end and is far too small to succeed (the paper: 90 demonstrations,
+#      2k steps; `make experiments`),
+#   4. the outcome tables.
+# Scale DEMO_EPISODES, TRAIN_STEPS and EVAL_EPISODES up for real experiments.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 BIN=$(dirname "$PY")
 D=${DEMO_DIR:-outputs/demo}
 SIZE=${DEMO_SIZE:-30}
-DEMO_EPISODES=${DEMO_EPISODES:-10}
-TRAIN_STEPS=${TRAIN_STEPS:-200}
-EVAL_EPISODES=${EVAL_EPISODES:-4}
-export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1
+DEMO_EPISODES=${DEMO_EPISODES:-6}
+TRAIN_STEPS=${TRAIN_STEPS:-100}
+EVAL_EPISODES=${EVAL_EPISODES:-6}
+EVAL_SEED=${EVAL_SEED:-1000}  # held out: demonstrations and tuning use seeds below 1000
+export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 SVT_LOG=1
 
 rm -rf "$D"
 mkdir -p "$D"
-echo "== 1/4 recording $DEMO_EPISODES demonstrations (${SIZE} mL) =="
+echo "== 1/4 recording $DEMO_EPISODES demonstrations (${SIZE} mL, seeds 0-$((DEMO_EPISODES - 1))) =="
 "$BIN/lerobot-dextac-demos" --sizes="[$SIZE]" --dataset.num_episodes="$DEMO_EPISODES" \
-  --dataset.root="$D/data/dextac_${SIZE}ml" --workers=2
+  --dataset.root="$D/data/dextac_${SIZE}ml" --workers=2 > "$D/demos.log" 2>&1 || { tail -20 "$D/demos.log"; exit 1; }
+tail -1 "$D/demos.log"
 
-echo "== 2/4 training dextac_act for $TRAIN_STEPS steps =="
+LAST=$((EVAL_SEED + EVAL_EPISODES - 1))
+echo "== 2/4 one taught demonstration (seed 0) replayed by lerobot-eval, seeds $EVAL_SEED-$LAST, per controller mode =="
+"$BIN/lerobot-dextac-replay-policy" --syringe-ml "$SIZE" --seed 0 --out "$D/replay" > "$D/replay.log" 2>&1
+for mode in position force force_cop; do
+  "$BIN/lerobot-eval" --policy.path="$D/replay" --policy.device=cpu --env.type=dextac_syringe \
+    --env.syringe_ml="$SIZE" --env.controller="$mode" --eval.n_episodes="$EVAL_EPISODES" --eval.batch_size=2 \
+    --seed="$EVAL_SEED" --output_dir="$D/eval/replay_$mode" > "$D/eval_replay_$mode.log" 2>&1 \
+    || { tail -20 "$D/eval_replay_$mode.log"; exit 1; }
+  echo "   $mode done"
+done
+
+echo "== 3/4 learned smoke run: dextac_act, $TRAIN_STEPS steps on the $DEMO_EPISODES demonstrations, then lerobot-eval =="
 "$BIN/lerobot-train" --config_path=configs/policy/dextac_act.yaml \
   --dataset.repo_id="local/dextac_${SIZE}ml" --dataset.root="$D/data/dextac_${SIZE}ml" \
   --output_dir="$D/train" --steps="$TRAIN_STEPS" --save_freq="$TRAIN_STEPS" --log_freq=50 \
-  --num_workers=0 --wandb.enable=false
+  --num_workers=0 --wandb.enable=false > "$D/train.log" 2>&1 || { tail -20 "$D/train.log"; exit 1; }
 CKPT="$D/train/checkpoints/last/pretrained_model"
+# Eager inference: over a few episodes the one-off torch.compile (about 35 s per process) costs more than it saves.
+"$BIN/lerobot-eval" --policy.path="$CKPT" --policy.device=cpu --policy.compile_inference=false \
+  --env.type=dextac_syringe --env.syringe_ml="$SIZE" --env.controller=force_cop \
+  --eval.n_episodes=2 --eval.batch_size=2 --seed="$EVAL_SEED" --output_dir="$D/eval/learned_smoke" \
+  > "$D/eval_learned.log" 2>&1 || { tail -20 "$D/eval_learned.log"; exit 1; }
 
-echo "== 3/4 evaluating with lerobot-eval ($EVAL_EPISODES episodes per controller mode) =="
-# Eager inference: over 4 episodes the one-off torch.compile (about 35 s per process) costs more than it
-# saves (53 s against 88 s per mode here); longer evals should keep the default.
-for mode in position force force_cop; do
-  "$BIN/lerobot-eval" --policy.path="$CKPT" --policy.device=cpu --policy.compile_inference=false \
-    --env.type=dextac_syringe --env.syringe_ml="$SIZE" --env.controller="$mode" \
-    --eval.n_episodes="$EVAL_EPISODES" --eval.batch_size=1 --output_dir="$D/eval/$mode"
-done
-
-echo "== 4/4 outcome table =="
-"$BIN/lerobot-dextac-report" "$D/eval/position" "$D/eval/force" "$D/eval/force_cop"
+echo "== 4/4 outcome tables (F/P/S per syringe size; logs in $D/*.log) =="
+echo "-- the tactile ablation, one demonstration replayed on held-out seeds (w/o Tactile / w/o CoP / DexTac) --"
+"$BIN/lerobot-dextac-report" "$D/eval/replay_position" "$D/eval/replay_force" "$D/eval/replay_force_cop" \
+  --labels "position (w/o Tactile)" "force (w/o CoP)" "force_cop (DexTac)" --reasons
+echo
+echo "-- learned smoke run ($DEMO_EPISODES demonstrations, $TRAIN_STEPS steps: a pipeline check, not a result) --"
+"$BIN/lerobot-dextac-report" "$D/eval/learned_smoke" --labels "dextac_act smoke (force_cop)"
+echo
+echo "Learned policies at the paper's scale (90 demonstrations, 2k steps, 20 trials per cell): docs/results/report.md;"
+echo "'make experiments' reruns them, resumably, in about 2 h of CPU time here (docs/experiments.md)."

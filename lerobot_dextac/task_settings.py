@@ -13,6 +13,9 @@ import numbers
 SYRINGE_SIZES_ML: tuple[int, ...] = (20, 30, 50, 60)
 START_MODES: tuple[str, ...] = ("open", "grasped")
 IMAGE_SIDE_RANGE_PX: tuple[int, int] = (8, 2048)  # below 8 px the tactile dots vanish; 2048: far beyond 480x640
+# Friction coefficients a contact setting may take: 0.05 is below PTFE on steel, 2.0 above soft rubber on glass;
+# outside that a figure is a typo, not a material.
+FRICTION_RANGE: tuple[float, float] = (0.05, 2.0)
 
 
 def check_choice(name: str, value, allowed) -> None:
@@ -36,3 +39,12 @@ def check_image_hw(name: str, hw) -> tuple[int, int]:
     if not (_is_int(h) and _is_int(w) and lo <= h <= hi and lo <= w <= hi):
         raise ValueError(f"{name} must be (height, width) integers in [{lo}, {hi}] pixels, got {hw!r}")
     return int(h), int(w)
+
+
+def check_friction(name: str, value) -> float:
+    """``value`` as a float friction coefficient in :data:`FRICTION_RANGE`, or a ValueError naming ``name``."""
+    lo, hi = FRICTION_RANGE
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and lo <= float(value) <= hi
+    if not ok:
+        raise ValueError(f"{name} must be a friction coefficient in [{lo}, {hi}], got {value!r}")
+    return float(value)

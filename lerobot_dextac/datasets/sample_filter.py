@@ -74,12 +74,14 @@ def filter_dataset(
     dst_repo_id: str | None = None,
     min_frames: int = 1,
     use_videos: bool | None = None,
+    episodes: list[int] | None = None,
 ) -> dict:
     """Write the kept frames of ``src_root`` into a new dataset at ``dst_root`` (must not exist).
 
     Episodes left with fewer than ``min_frames`` frames are dropped. ``use_videos``: store the images as
-    video (True) or PNG (False); None keeps the source's storage. Returns a summary with the kept
-    fraction per episode. The source is only read.
+    video (True) or PNG (False); None keeps the source's storage. ``episodes``: the source episodes to
+    take (None: all); the others are left out whole. Returns a summary with the kept fraction per
+    episode. The source is only read.
     """
     from lerobot.datasets import LeRobotDataset
 
@@ -93,6 +95,13 @@ def filter_dataset(
         raise ValueError("filter output must differ from the source dataset")
     src = LeRobotDataset(src_repo_id, root=src_root)
     mask = keep_mask(src, threshold_deg)
+    ep_col = np.asarray(src.hf_dataset.select_columns(["episode_index"]).with_format("numpy")["episode_index"])
+    source_episodes = sorted(set(ep_col.tolist()))
+    if episodes is not None:
+        unknown = sorted(set(episodes) - set(source_episodes))
+        if unknown:
+            raise ValueError(f"episodes {unknown} are not in {str(src_root)!r} (it has {len(source_episodes)})")
+        source_episodes = sorted(set(episodes))
     features = {k: dict(v) for k, v in src.meta.features.items() if k not in DEFAULT_KEYS}
     src_videos = any(v["dtype"] == "video" for v in features.values())
     use_videos = src_videos if use_videos is None else bool(use_videos)
@@ -112,14 +121,13 @@ def filter_dataset(
     )
     raw = src.hf_dataset.with_format(None)
     tasks = {int(i): str(t) for t, i in zip(src.meta.tasks.index, src.meta.tasks["task_index"], strict=True)}
-    ep_col = np.asarray(src.hf_dataset.select_columns(["episode_index"]).with_format("numpy")["episode_index"])
     log = {e["episode_index"]: e for e in read_episode_log(src_root)}
     summary = {
         "threshold_deg": threshold_deg,
         "repo_id": dst.repo_id,
         "root": str(dst_root),
         "video": use_videos,
-        "src_frames": int(len(mask)),
+        "src_frames": int(np.isin(ep_col, source_episodes).sum()),  # of the episodes taken
         "kept_frames": 0,
         "episodes": [],
     }
@@ -127,7 +135,7 @@ def filter_dataset(
     from tqdm import tqdm
 
     try:
-        for ep in tqdm(sorted(set(ep_col.tolist())), desc=f"filter {src_root.name}", unit="episode"):
+        for ep in tqdm(source_episodes, desc=f"filter {src_root.name}", unit="episode"):
             rows = np.flatnonzero((ep_col == ep) & mask)
             total = int((ep_col == ep).sum())
             if len(rows) < min_frames:

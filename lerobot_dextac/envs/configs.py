@@ -31,8 +31,13 @@ from lerobot_dextac.controller.config_tactile_controller import CONTROLLER_MODES
 from lerobot_dextac.features import ACTION_KEYS, CAMERAS, DEFAULT_IMAGE_HW, FIXED_CAMERA, FPS, STATE_KEYS
 from lerobot_dextac.servo import ServoSettings  # stdlib only
 from lerobot_dextac.sim.marker_tracking import MarkerTrackingSettings  # light: numpy only
-from lerobot_dextac.sim.syringe import SIZES_ML, SyringePoseRange  # light: numpy only
-from lerobot_dextac.task_settings import START_MODES, check_choice, check_image_hw  # noqa: F401 (START_MODES re-exported)
+from lerobot_dextac.sim.syringe import SIZES_ML, SyringePoseOffset, SyringePoseRange  # light: numpy only
+from lerobot_dextac.task_settings import (  # noqa: F401 (START_MODES re-exported)
+    START_MODES,
+    check_choice,
+    check_friction,
+    check_image_hw,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -98,6 +103,12 @@ class DextacSyringeEnvConfig(EnvConfig):
     # axial_mm 3, roll_deg 8; the paper gives no range, see sim.syringe.SyringePoseRange), e.g.
     # --env.pose_range.lateral_mm=8. Part of the physics version.
     pose_range: SyringePoseRange = field(default_factory=SyringePoseRange)
+    # A fixed shift of every seed's syringe (mm along the same directions, roll in degrees; all 0 by default):
+    # the robustness suite's perturbation, e.g. --env.pose_offset.lateral_mm=6. Each outcome record states it.
+    pose_offset: SyringePoseOffset = field(default_factory=SyringePoseOffset)
+    # Friction of the BioTip's gel on the plunger's thumb rest (polypropylene); None: the scene's 0.7
+    # (docs/physics.md). The robustness suite sweeps it; a changed value is other physics (its own version).
+    press_friction: float | None = None
     # "open": open hand, syringe free in its holder (Experiment A); "grasped": start holding it (Experiment B).
     start: str = "open"
     # Image sizes, pixels: the fixed camera and each of the six tactile images.
@@ -136,6 +147,9 @@ class DextacSyringeEnvConfig(EnvConfig):
         self.servo.validate()
         self.tracking.validate()
         self.pose_range.validate()
+        self.pose_offset.validate()
+        if self.press_friction is not None:
+            check_friction("press_friction", self.press_friction)
         check_image_hw("observation_height/width", (self.observation_height, self.observation_width))
         check_image_hw("tactile_height/width", (self.tactile_height, self.tactile_width))
         check_render_hw(self.render_height, self.render_width)
@@ -188,6 +202,8 @@ class DextacSyringeEnvConfig(EnvConfig):
             "servo": self.servo,
             "tracking": self.tracking,
             "pose_range": self.pose_range,
+            "pose_offset": self.pose_offset,
+            "press_friction": self.press_friction,
             "start": self.start,
             "fixed_camera_hw": (self.observation_height, self.observation_width),
             "tactile_hw": (self.tactile_height, self.tactile_width),

@@ -59,6 +59,8 @@ class DextacSyringeEnv(gym.Env):
         servo=None,
         tracking=None,
         pose_range=None,
+        pose_offset=None,
+        press_friction: float | None = None,
         start: str = "open",
         fixed_camera_hw: tuple[int, int] = (96, 128),
         tactile_hw: tuple[int, int] = (96, 128),
@@ -89,6 +91,8 @@ class DextacSyringeEnv(gym.Env):
         self.servo = servo  # ServoSettings, None = the defaults
         self.tracking = tracking  # MarkerTrackingSettings, None = the defaults
         self.pose_range = pose_range  # SyringePoseRange, None = the defaults
+        self.pose_offset = pose_offset  # SyringePoseOffset, None = no shift
+        self.press_friction = press_friction  # thumb-rest friction, None = the scene's
         self.start = start
         self.fixed_camera_hw = (int(fixed_camera_hw[0]), int(fixed_camera_hw[1]))
         self.tactile_hw = (int(tactile_hw[0]), int(tactile_hw[1]))
@@ -230,6 +234,10 @@ class DextacSyringeEnv(gym.Env):
             cfg.tracking = self.tracking
         if self.pose_range is not None:
             cfg.pose_range = self.pose_range
+        if self.pose_offset is not None:
+            cfg.pose_offset = self.pose_offset
+        if self.press_friction is not None:
+            cfg.thumb_rest_friction = float(self.press_friction)
         self.sim = DextacSim(cfg)
         ctrl = TactileControllerConfig(mode=self.controller_mode, cop_force_direction=self.cop_force_direction)
         if not self.estimated_stiffness:
@@ -297,6 +305,10 @@ class DextacSyringeEnv(gym.Env):
             "start": self.start,
             "seed": int(self.seed_used),
             "physics_version": outcome.physics_version,
+            # The perturbation this episode ran under (robustness points): the syringe's fixed pose shift and
+            # the thumb rest's friction.
+            "pose_offset": self.sim.config.pose_offset.as_dict(),
+            "press_friction": float(self.sim.config.thumb_rest_friction),
             "outcome": outcome.outcome,
             "success": outcome.outcome == "success",
             "reason": outcome.reason,
@@ -308,6 +320,8 @@ class DextacSyringeEnv(gym.Env):
             "mean_force_error_n": {f: _num(v) for f, v in zip(FINGERS, f_mean, strict=True)},
             "mean_cop_error_mm": {f: _num(v) for f, v in zip(FINGERS, c_mean, strict=True)},
             "fallback_steps": self._fallback_steps,
+            # Which fingers lost contact during the push (the thumb's: its pad left the plunger's rest).
+            "lost_contact": dict(outcome.lost_contact),
             "thumb_max_offset_mm": outcome.thumb_max_offset_mm,
             # Distance of the thumb's contact point on the rest from the plunger axis, mm, per control step.
             "thumb_contact_offset_mm": outcome.thumb_contact_offset_mm,

@@ -111,6 +111,25 @@ def curve_table(curves) -> list[str]:
     return lines
 
 
+def _suite_sections(sp, report_dir: Path) -> list[str]:
+    """The sections of the suites beyond Tables I-II that this run holds."""
+    from lerobot_dextac.experiments.data_efficiency import data_efficiency_section
+    from lerobot_dextac.experiments.robustness import robustness_section
+    from lerobot_dextac.experiments.tactile_only import tactile_only_section
+    from lerobot_dextac.experiments.training_seeds import training_seeds_section
+
+    lines: list[str] = []
+    if sp.training_seeds:
+        lines += training_seeds_section(sp.plan.out, sp.plan, sp.training_seeds)
+    if sp.robustness:
+        lines += robustness_section(sp.plan.out, sp.plan, sp.robustness, report_dir)
+    if sp.data_efficiency:
+        lines += data_efficiency_section(sp.plan.out, sp.plan, sp.data_efficiency, report_dir)
+    if sp.tactile_only:
+        lines += tactile_only_section(sp.plan.out, sp.plan, sp.tactile_only, report_dir)
+    return lines
+
+
 def collect(out: Path, sizes: list[int], trials: dict[int, int]) -> dict[str, dict[int, list[dict]]]:
     """policy label -> size -> the records of the lowest ``trials[size]`` seeds (lerobot-eval's own count)."""
     table: dict[str, dict[int, list[dict]]] = {}
@@ -141,6 +160,21 @@ def physics_versions(results) -> list[str]:
     """The physics versions of every record (sorted; '' for records written before versions existed)."""
     return sorted({r.get("physics_version", "") for per_size in results.values() for recs in per_size.values()
                    for r in recs})
+
+
+def stage_results(out: Path, evals: dict, trials) -> dict:
+    """key -> the outcome records of the lowest seeds of ``evals[key]``'s stage; ``trials(key)``: how many (an eval may
+    run surplus episodes in its last batch)."""
+    return {key: sorted(read_outcomes(out / st.name), key=lambda r: r["seed"])[: trials(key)]
+            for key, st in evals.items()}
+
+
+def one_physics(res: dict, what: str) -> str:
+    """The one physics version of ``res`` (key -> records); results of two never share a table (ValueError)."""
+    versions = sorted({r.get("physics_version", "") for recs in res.values() for r in recs})
+    if len(versions) > 1:
+        raise ValueError(f"{what} trials ran on physics versions {versions}: rerun the stages of the older ones")
+    return versions[0] if versions else ""
 
 
 def require_one_physics(results) -> str:
@@ -298,15 +332,13 @@ def figures(results, sizes: list[int], fig_dir: Path) -> list[str]:
     return list(FIGURES)
 
 
-def write_report(
-    out: Path,
-    suite_sizes: list[int],
-    trials: dict[int, int],
-    stage_records: dict[str, dict],
-    suite: str,
-    scale: str,
-    report_dir: Path,
-) -> Path:
+def write_report(suite_plan, stage_records: dict[str, dict], report_dir: Path) -> Path:
+    """``report_dir/report.md`` of one suite's run: Tables I-II (suites that run them), then each further
+    suite's section, the stages, seeds and wall times."""
+    sp = suite_plan
+    out, suite, scale = sp.plan.out, sp.suite, sp.plan.scale_name
+    suite_sizes = sp.table_sizes()
+    trials = {s: sp.plan.scale.trials(s) for s in suite_sizes}
     results = collect(out, suite_sizes, trials)
     physics = require_one_physics(results)
     trained = [s for s in suite_sizes if s in TRAIN_SIZES_ML]
@@ -317,10 +349,11 @@ def write_report(
         "`lerobot-dextac-experiments`; every number below is read from the per-episode outcome records in "
         "`trials.jsonl` (the physics decides each outcome, see docs/physics.md).",
         "",
-        f"Physics version: `{physics or 'none recorded (before physics versions)'}` (`lerobot_dextac.sim."
-        "physics_version`, a hash of every physical figure); success rates carry Wilson 95 % intervals.",
-        "",
     ]
+    if suite_sizes:
+        lines += [f"Physics version of Tables I-II: `{physics or 'none recorded (before physics versions)'}` "
+                  "(`lerobot_dextac.sim.physics_version`, a hash of every physical figure); success rates carry "
+                  "Wilson 95 % intervals.", ""]
     if trained:
         lines += ["## Table I: policies across syringe sizes (F / P / S)", "", *table_i(results, trained), ""]
         significance = cop_significance(results, trained)
@@ -329,23 +362,25 @@ def write_report(
         lines += [f"## Table II: zero-shot, unseen {ZERO_SHOT_SIZE_ML} mL syringe", "", *table_ii(results), ""]
         significance = cop_significance(results, [ZERO_SHOT_SIZE_ML])
         lines += [significance, ""] if significance else []
-    lines += [
-        "## How the trials ended",
-        "",
-        "From each trial's outcome record (`reason`; the physics decides it, docs/physics.md):",
-        "",
-        *reasons_table(results, suite_sizes),
-        "",
-    ]
-    names = figures(results, suite_sizes, report_dir)
-    lines += [
-        "## Figures",
-        "",
-        f"- Fig. 7: ![success]({names[0]})",
-        f"- Fig. 6: ![thumb errors]({names[1]})",
-        f"- Fig. 5: ![tactile command]({names[2]})",
-        "",
-    ]
+    if suite_sizes:
+        lines += [
+            "## How the trials ended",
+            "",
+            "From each trial's outcome record (`reason`; the physics decides it, docs/physics.md):",
+            "",
+            *reasons_table(results, suite_sizes),
+            "",
+        ]
+        names = figures(results, suite_sizes, report_dir)
+        lines += [
+            "## Figures",
+            "",
+            f"- Fig. 7: ![success]({names[0]})",
+            f"- Fig. 6: ![thumb errors]({names[1]})",
+            f"- Fig. 5: ![tactile command]({names[2]})",
+            "",
+        ]
+    lines += _suite_sections(sp, report_dir)
     curves = learning_curves(out)
     training = training_figure(curves, report_dir)
     if training:
@@ -388,12 +423,13 @@ def write_report(
     if notes.is_file():  # a person's analysis of this run, kept with the generated tables
         lines += [notes.read_text().strip(), ""]
     report_dir.mkdir(parents=True, exist_ok=True)
-    with open(report_dir / "trials.jsonl", "w") as fh:
-        for label, per_size in results.items():
-            for recs in per_size.values():
-                for r in recs:
-                    slim = {k: v for k, v in r.items() if k != "thumb_trace"}  # traces stay in the eval folders
-                    fh.write(json.dumps({"policy": label, **slim}) + "\n")
+    with open(report_dir / "trials.jsonl", "w") as fh:  # every trial of the run, named by its eval stage
+        for st in sp.stages:
+            if "policy" not in st.config:
+                continue
+            for r in sorted(read_outcomes(out / st.name), key=lambda r: r["seed"])[: len(st.seeds)]:
+                slim = {k: v for k, v in r.items() if k != "thumb_trace"}  # traces stay in the eval folders
+                fh.write(json.dumps({"stage": st.name, "policy": st.config["policy"]["label"], **slim}) + "\n")
     path = report_dir / "report.md"
     path.write_text("\n".join(lines))
     return path

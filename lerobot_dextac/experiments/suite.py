@@ -1,4 +1,4 @@
-"""The paper's experiments as stages: demonstrations, one training dataset, two networks, the evals.
+"""The stages the suites are made of, and the paper's Experiment A (Tables I-II) built from them.
 
 As the paper (Experiment A, section IV): 30 taught demonstrations per size for 30, 50 and 60 mL in one
 training dataset (LeRobot's ``aggregate_datasets``), the 0.5 degree sample filter, then two networks
@@ -6,6 +6,10 @@ trained on identical data for 2k steps: ``dextac_act`` (DexTac, and w/o CoP: the
 controller in force mode, as the paper deploys it) and ``dextac_act`` without tactile inputs (w/o
 Tactile: RGB and joints, plain position control). 20 ``lerobot-eval`` trials per size and policy
 (Table I), and 20 per policy on the unseen 20 mL syringe (Table II).
+
+The factories (:func:`demo_stage`, :func:`dataset_stage`, :func:`train_stage`, :func:`eval_stage`) are what the
+other suites (:mod:`.plan`) build with: a stage that two suites need is the same stage (same name, same
+configuration hash), run once and reused.
 
 Seeds: demonstrations of size S use seeds DEMO_SEED_BASE + 1000·S + k, evaluations EVAL_SEED_BASE +
 1000·S + k: disjoint from each other, from the tuning seeds (< 1000) and from the physics check's seeds
@@ -26,7 +30,6 @@ DEMO_SEED_BASE = 200_000
 EVAL_SEED_BASE = 300_000
 TRAIN_SIZES_ML = (30, 50, 60)
 ZERO_SHOT_SIZE_ML = 20
-SUITES = ("ablation", "zero_shot", "all")
 NOT_IN_HASH = ("save_freq",)
 TRAIN_REPO_ID = "local/dextac_experiment"
 
@@ -126,15 +129,34 @@ def eval_sizes(suite: str) -> list[int]:
     }[suite]
 
 
-def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> list[Stage]:
-    """Every stage of one run, in order (each stage's config holds the hashes of those it reads).
-    ``workers``: processes per demos and eval stage, each taking a range of the seeds (the demos merged
-    with LeRobot's aggregate, the evals with :func:`..envs.eval_merge.merge_eval_outputs`). Not in any
-    stage's hash: every episode depends on its seed alone, so the outputs do not depend on it."""
+@dataclass(frozen=True)
+class Plan:
+    """What every suite's stages share: the scale, the hashed common configuration, the run folder, and how
+    many processes a demos or eval stage uses."""
+
+    scale_name: str
+    scale: Scale
+    common: dict
+    out: Path
+    workers: int = 1
+    # Where lerobot-train and lerobot-eval run the policy ("cpu", "cuda", "mps"); not in any hash, each stage
+    # record keeps its command.
+    device: str = "cpu"
+    # Envs per lerobot-eval batch (None: the scale's); not in any hash: every episode depends on its seed alone.
+    eval_batch_size: int | None = None
+
+
+DEVICES = ("cpu", "cuda", "mps")
+
+
+def make_plan(scale_name: str, out: Path, workers: int = 1, device: str = "cpu",
+              eval_batch_size: int | None = None) -> Plan:
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
-    if suite not in SUITES:
-        raise ValueError(f"unknown suite {suite!r}; allowed: {', '.join(SUITES)}")
+    if device not in DEVICES:
+        raise ValueError(f"unknown device {device!r}; allowed: {', '.join(DEVICES)}")
+    if eval_batch_size is not None and eval_batch_size < 1:
+        raise ValueError(f"eval batch size must be >= 1, got {eval_batch_size}")
     if scale_name not in SCALES:
         raise ValueError(f"unknown scale {scale_name!r}; allowed: {', '.join(SCALES)}")
     scale = SCALES[scale_name]
@@ -146,210 +168,234 @@ def build_stages(suite: str, scale_name: str, out: Path, workers: int = 1) -> li
 
     common = {"scale": {k: v for k, v in asdict(scale).items() if k not in NOT_IN_HASH},
               "physics_version": physics_version()}
-    demo_stages = _demo_stages(scale, common, workers)
-    dataset = _dataset_stage(scale, common, out, demo_stages)
-    train_stages = _train_stages(scale, common, out, dataset)
-    return [*demo_stages, dataset, *train_stages.values(), *_eval_stages(suite, scale, common, out, workers,
-                                                                           train_stages)]
+    return Plan(scale_name, scale, common, Path(out), workers, device, eval_batch_size)
 
 
-def _demo_stages(scale: Scale, common: dict, workers: int) -> list[Stage]:
-    """1. Taught demonstrations, one dataset per size."""
-    demo_stages = []
-    for size in TRAIN_SIZES_ML:
-        seeds = demo_seeds(size, scale.demos_per_size)
-        cfg = {**common, "size_ml": size, "seeds": seeds}
+@dataclass
+class Ablation:
+    """The stages of the paper's Experiment A that later suites build on: demonstrations per size, the one
+    training dataset, the two networks, and the Tables I-II evals by (policy key, size)."""
 
-        def run_demos(d: Path, st: Stage, size=size, seeds=seeds):
-            h, w = scale.image_hw
-            cmd = [
-                _bin("lerobot-dextac-demos"),
-                f"--sizes=[{size}]",
-                f"--dataset.num_episodes={len(seeds)}",
-                f"--dataset.root={d / f'dextac_{size}ml'}",
-                f"--seed={seeds[0]}",
-                f"--image_hw=[{h},{w}]",
-                f"--workers={workers}",
-            ]
-            if scale.demo_max_frames is not None:
-                cmd += [f"--max_frames={scale.demo_max_frames}"]
-            st.sh(cmd, d / "log.txt")
-
-        n_seeds = len(seeds)
-
-        def check_demos(d: Path, size=size, n=n_seeds):
-            info = _info(d / f"dextac_{size}ml")
-            if info is None:
-                return "no dataset"
-            return "" if info.get("total_episodes") == n else f"{info.get('total_episodes')} episodes, {n} wanted"
-
-        st = Stage(
-            f"demos_{size}ml",
-            cfg,
-            run_demos,
-            check_demos,
-            seeds=seeds,
-            cost_s=len(seeds) * (8.0 if scale.demo_max_frames else 30.0) + 10.0,
-        )
-        demo_stages.append(st)
-    return demo_stages
+    demos: list[Stage]
+    dataset: Stage
+    trains: dict[str, Stage]
+    evals: dict[tuple[str, int], Stage]
 
 
+def ablation_stages(plan: Plan) -> Ablation:
+    """Every stage of Tables I-II (the evals over the trained sizes and the unseen 20 mL)."""
+    demos = [demo_stage(plan, f"demos_{s}ml", s, demo_seeds(s, plan.scale.demos_per_size)) for s in TRAIN_SIZES_ML]
+    dataset = dataset_stage(plan, "dataset", [[d] for d in demos])
+    trains = {net: train_stage(plan, f"train_{net}", yaml, dataset) for net, yaml in NETWORK_CONFIGS.items()}
+    evals = {}
+    for policy in POLICIES:
+        for size in eval_sizes("all"):
+            seeds = eval_seeds(size, plan.scale.trials(size))
+            evals[(policy.key, size)] = eval_stage(plan, f"eval_{policy.key}_{size}ml", policy, trains[policy.network],
+                                                   size, seeds)
+    return Ablation(demos, dataset, trains, evals)
 
-def _dataset_stage(scale: Scale, common: dict, out: Path, demo_stages: list[Stage]) -> Stage:
-    """2. One training dataset: LeRobot's aggregate of the sizes, then the paper's 0.5 degree filter."""
-    ds_cfg = {**common, "inputs": [s.hash for s in demo_stages], "threshold_deg": 0.5}
+
+def demo_stage(plan: Plan, name: str, size: int, seeds: list[int], start: str = "open") -> Stage:
+    """Taught demonstrations of one size at ``seeds``, one dataset ``<stage>/dextac_<size>ml``."""
+    scale = plan.scale
+    cfg = {**plan.common, "size_ml": size, "seeds": seeds}
+    if start != "open":  # the open start's configuration stays as it was before starts were a choice
+        cfg["start"] = start
+
+    def run_demos(d: Path, st: Stage):
+        h, w = scale.image_hw
+        cmd = [
+            _bin("lerobot-dextac-demos"),
+            f"--sizes=[{size}]",
+            f"--dataset.num_episodes={len(seeds)}",
+            f"--dataset.root={d / f'dextac_{size}ml'}",
+            f"--seed={seeds[0]}",
+            f"--image_hw=[{h},{w}]",
+            f"--workers={plan.workers}",
+        ]
+        if start != "open":
+            cmd += [f"--start={start}"]
+        if scale.demo_max_frames is not None:
+            cmd += [f"--max_frames={scale.demo_max_frames}"]
+        st.sh(cmd, d / "log.txt")
+
+    def check_demos(d: Path):
+        info = _info(d / f"dextac_{size}ml")
+        if info is None:
+            return "no dataset"
+        n = len(seeds)
+        return "" if info.get("total_episodes") == n else f"{info.get('total_episodes')} episodes, {n} wanted"
+
+    return Stage(name, cfg, run_demos, check_demos, seeds=seeds,
+                 cost_s=len(seeds) * (8.0 if scale.demo_max_frames else 30.0) + 10.0)
+
+
+def _demo_root(plan: Plan, st: Stage) -> Path:
+    """The dataset a demo stage records."""
+    return plan.out / st.name / f"dextac_{st.config['size_ml']}ml"
+
+
+def dataset_stage(plan: Plan, name: str, groups: list[list[Stage]], per_group: int | None = None) -> Stage:
+    """One training dataset: LeRobot's aggregate of the demo stages (``groups``: one list per syringe size, in
+    order), then the paper's 0.5 degree filter. ``per_group``: keep only the first that many demonstrations of
+    each group (the data-efficiency subsets; None: all)."""
+    scale = plan.scale
+    sources = [st for group in groups for st in group]
+    cfg = {**plan.common, "inputs": [st.hash for st in sources], "threshold_deg": 0.5}
+    if per_group is not None:
+        cfg["episodes_per_size"] = per_group
 
     def run_dataset(d: Path, st: Stage):
         from lerobot_dextac.datasets.sample_filter import filter_dataset
         from lerobot_dextac.lerobot_compat import aggregate_datasets  # LeRobot's, arrays kept (see there)
 
-        roots = [out / f"demos_{s}ml" / f"dextac_{s}ml" for s in TRAIN_SIZES_ML]
+        roots = [_demo_root(plan, src) for src in sources]
         # concatenate_data=False: LeRobot 0.6.1 packs parquet shards with pandas.concat, which fails on our
         # (415, 3) marker arrays ("PandasArrayExtensionDtype has no attribute 'v'"); one parquet per source
         # file is the same dataset. Upstream fix: concatenate with pyarrow (pa.concat_tables) instead.
         aggregate_datasets(
-            [f"local/dextac_{s}ml" for s in TRAIN_SIZES_ML],
+            [f"local/{src.name}" for src in sources],
             "local/dextac_merged",
             roots=roots,
             aggr_root=d / "merged",
             concatenate_data=False,
         )
-        summary = filter_dataset(d / "merged", d / "train", 0.5, "local/dextac_merged", TRAIN_REPO_ID)
+        keep = None
+        if per_group is not None:  # the aggregate holds the sources' episodes in order: take each group's first
+            keep, first = [], 0
+            for group in groups:
+                n = sum(_info(_demo_root(plan, src))["total_episodes"] for src in group)
+                if n < per_group:
+                    raise ValueError(f"{name}: {per_group} demonstrations per size wanted, {n} recorded")
+                keep += list(range(first, first + per_group))
+                first += n
+        summary = filter_dataset(d / "merged", d / "train", 0.5, "local/dextac_merged", TRAIN_REPO_ID, episodes=keep)
         shutil.rmtree(d / "merged")  # the filtered copy is what trains; the sources stay in demos_*
         (d / "filter_summary.json").write_text(json.dumps(summary, indent=1, default=str))
-        st.commands.append(["python", "-c", "aggregate_datasets(...) + filter_dataset(..., 0.5 deg)"])
+        what = "" if keep is None else f", first {per_group} per size"
+        st.commands.append(["python", "-c", f"aggregate_datasets(...) + filter_dataset(..., 0.5 deg{what})"])
+
+    want = (per_group if per_group is not None else scale.demos_per_size) * len(groups)
 
     def check_dataset(d: Path):
         info = _info(d / "train")
-        want = scale.demos_per_size * len(TRAIN_SIZES_ML)
         if info is None:
             return "no training dataset"
         return "" if info.get("total_episodes") == want else f"{info.get('total_episodes')} episodes, {want} wanted"
 
-    dataset = Stage("dataset", ds_cfg, run_dataset, check_dataset, cost_s=20.0 + 2.0 * scale.demos_per_size)
-    return dataset
+    return Stage(name, cfg, run_dataset, check_dataset, cost_s=20.0 + 2.0 * want / len(groups))
 
 
+TRAIN_SEED = 1000  # lerobot-train's --seed of the first network of each kind
 
-def _train_stages(scale: Scale, common: dict, out: Path, dataset: Stage) -> dict[str, Stage]:
-    """3. Two networks on the same data."""
-    train_stages = {}
-    for network, yaml in NETWORK_CONFIGS.items():
-        cfg = {**common, "input": dataset.hash, "config_file": yaml, "config_text": (_config_dir() / yaml).read_text()}
 
-        def run_train(d: Path, st: Stage, yaml=yaml):
-            last = d / "train" / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
-            if last.is_file():  # a training that stopped part way: LeRobot's own resume from its checkpoint
-                cmd = [_bin("lerobot-train"), f"--config_path={last}", "--resume=true"]
-            else:
-                if (d / "train").exists():
-                    shutil.rmtree(d / "train")  # stopped before its first checkpoint: lerobot-train starts anew
-                cmd = [
-                    _bin("lerobot-train"),
-                    f"--config_path={_config_dir() / yaml}",
-                    f"--dataset.repo_id={TRAIN_REPO_ID}",
-                    f"--dataset.root={out / 'dataset' / 'train'}",
-                    f"--output_dir={d / 'train'}",
-                    f"--steps={scale.train_steps}",
-                    f"--batch_size={scale.batch_size}",
-                    f"--save_freq={scale.save_freq}",
-                    f"--log_freq={max(1, min(50, scale.train_steps))}",
-                    f"--policy.image_hw=[{scale.image_hw[0]},{scale.image_hw[1]}]",
-                    "--num_workers=0",
-                    "--wandb.enable=false",
-                    "--seed=1000",
-                ]
-            st.sh(cmd, d / "log.txt")
+def train_stage(plan: Plan, name: str, yaml: str, dataset: Stage, seed: int = TRAIN_SEED) -> Stage:
+    """``lerobot-train`` of one policy config (``configs/policy/<yaml>``) on ``dataset``'s filtered copy."""
+    scale = plan.scale
+    cfg = {**plan.common, "input": dataset.hash, "config_file": yaml, "config_text": (_config_dir() / yaml).read_text()}
+    if seed != TRAIN_SEED:  # the first seed's configuration stays as it was before seeds were a choice
+        cfg["train_seed"] = seed
 
-        def check_train(d: Path):
-            final = d / "train" / "checkpoints" / f"{scale.train_steps:06d}" / "pretrained_model"
-            missing = [n for n in ("config.json", "model.safetensors") if not (final / n).is_file()]
-            return f"final checkpoint {final.parent.name} lacks {missing}" if missing else ""
+    def run_train(d: Path, st: Stage):
+        last = d / "train" / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+        if last.is_file():  # a training that stopped part way: LeRobot's own resume from its checkpoint
+            cmd = [_bin("lerobot-train"), f"--config_path={last}", "--resume=true"]
+        else:
+            if (d / "train").exists():
+                shutil.rmtree(d / "train")  # stopped before its first checkpoint: lerobot-train starts anew
+            cmd = [
+                _bin("lerobot-train"),
+                f"--config_path={_config_dir() / yaml}",
+                f"--dataset.repo_id={TRAIN_REPO_ID}",
+                f"--dataset.root={plan.out / dataset.name / 'train'}",
+                f"--output_dir={d / 'train'}",
+                f"--steps={scale.train_steps}",
+                f"--batch_size={scale.batch_size}",
+                f"--save_freq={scale.save_freq}",
+                f"--log_freq={max(1, min(50, scale.train_steps))}",
+                f"--policy.image_hw=[{scale.image_hw[0]},{scale.image_hw[1]}]",
+                "--num_workers=0",
+                "--wandb.enable=false",
+                f"--seed={seed}",
+            ]
+            if plan.device != "cpu":  # the configs' own device is cpu
+                cmd += [f"--policy.device={plan.device}"]
+        st.sh(cmd, d / "log.txt")
 
-        st = Stage(
-            f"train_{network}",
-            cfg,
-            run_train,
-            check_train,
-            seeds=[1000],
-            resumable=True,
-            cost_s=30.0 + scale.train_steps * scale.batch_size * 0.17,
+    def check_train(d: Path):
+        final = checkpoint(plan, name)
+        missing = [n for n in ("config.json", "model.safetensors") if not (final / n).is_file()]
+        return f"final checkpoint {final.parent.name} lacks {missing}" if missing else ""
+
+    return Stage(name, cfg, run_train, check_train, seeds=[seed], resumable=True,
+                 cost_s=30.0 + scale.train_steps * scale.batch_size * 0.17)
+
+
+def checkpoint(plan: Plan, train_name: str) -> Path:
+    """The final checkpoint of a train stage (the one the evals load)."""
+    return plan.out / train_name / "train" / "checkpoints" / f"{plan.scale.train_steps:06d}" / "pretrained_model"
+
+
+def eval_stage(plan: Plan, name: str, policy: PolicyRun, train: Stage, size: int, seeds: list[int],
+               env_args: dict | None = None) -> Stage:
+    """``lerobot-eval`` of ``train``'s network on ``size`` mL at ``seeds`` with the policy's controller mode;
+    ``env_args``: further ``--env.<key>=<value>`` fields (a start, a perturbation), part of the hash."""
+    scale = plan.scale
+    env_args = dict(env_args or {})
+    cfg = {**plan.common, "input": train.hash, "policy": asdict(policy), "size_ml": size, "seeds": seeds}
+    if env_args:  # the plain evals' configuration stays as it was before env fields were a choice
+        cfg["env"] = env_args
+
+    def run_eval(d: Path, st: Stage):
+        from lerobot_dextac.envs.eval_merge import merge_eval_outputs
+        from lerobot_dextac.seed_ranges import split_seeds
+
+        base = [
+            _bin("lerobot-eval"),
+            f"--policy.path={checkpoint(plan, train.name)}",
+            f"--policy.device={plan.device}",
+            f"--policy.compile_inference={str(scale.compile_inference).lower()}",
+            "--env.type=dextac_syringe",
+            f"--env.syringe_ml={size}",
+            f"--env.controller={policy.controller}",
+            f"--env.observation_height={scale.image_hw[0]}",
+            f"--env.observation_width={scale.image_hw[1]}",
+            f"--env.tactile_height={scale.image_hw[0]}",
+            f"--env.tactile_width={scale.image_hw[1]}",
+            f"--env.episode_length_s={scale.episode_length_s}",
+            *(f"--env.{k}={v}" for k, v in env_args.items()),
+        ]
+
+        def part(seed: int, n: int, output_dir: Path) -> list[str]:
+            return base + [
+                f"--eval.n_episodes={n}",
+                f"--eval.batch_size={min(plan.eval_batch_size or scale.eval_batch_size, n)}",
+                f"--seed={seed}",
+                f"--output_dir={output_dir}",
+            ]
+
+        ranges = split_seeds(seeds[0], len(seeds), plan.workers)
+        if len(ranges) == 1:
+            st.sh(part(seeds[0], len(seeds), d / "eval"), d / "log.txt")
+            return
+        dirs = [d / "parts" / f"seed{s}" for s, _ in ranges]
+        st.sh_side_by_side(
+            [part(s, n, o) for (s, n), o in zip(ranges, dirs, strict=False)],
+            [d / f"log_seed{s}.txt" for s, _ in ranges],
         )
-        train_stages[network] = st
-    return train_stages
+        merge_eval_outputs(dirs, d / "eval")
+        st.commands.append(["lerobot-dextac-merge-eval", f"--output_dir={d / 'eval'}", *map(str, dirs)])
 
+    def check_eval(d: Path):
+        records = read_outcomes(d)
+        got = sorted(r["seed"] for r in records)
+        if not (d / "eval" / "eval_info.json").is_file():
+            return "no eval_info.json"
+        return "" if got[: len(seeds)] == seeds else f"outcome records for seeds {got}, {seeds} wanted"
 
-def _eval_stages(suite: str, scale: Scale, common: dict, out: Path, workers: int,
-                 train_stages: dict[str, Stage]) -> list[Stage]:
-    """4. lerobot-eval per policy and size."""
-    stages: list[Stage] = []
-    for policy in POLICIES:
-        for size in eval_sizes(suite):
-            seeds = eval_seeds(size, scale.trials(size))
-            train = train_stages[policy.network]
-            cfg = {**common, "input": train.hash, "policy": asdict(policy), "size_ml": size, "seeds": seeds}
-
-            def run_eval(d: Path, st: Stage, policy=policy, size=size, seeds=seeds, network=policy.network):
-                from lerobot_dextac.envs.eval_merge import merge_eval_outputs
-                from lerobot_dextac.seed_ranges import split_seeds
-
-                ckpt = (
-                    out / f"train_{network}" / "train" / "checkpoints" / f"{scale.train_steps:06d}" / "pretrained_model"
-                )
-                base = [
-                    _bin("lerobot-eval"),
-                    f"--policy.path={ckpt}",
-                    "--policy.device=cpu",
-                    f"--policy.compile_inference={str(scale.compile_inference).lower()}",
-                    "--env.type=dextac_syringe",
-                    f"--env.syringe_ml={size}",
-                    f"--env.controller={policy.controller}",
-                    f"--env.observation_height={scale.image_hw[0]}",
-                    f"--env.observation_width={scale.image_hw[1]}",
-                    f"--env.tactile_height={scale.image_hw[0]}",
-                    f"--env.tactile_width={scale.image_hw[1]}",
-                    f"--env.episode_length_s={scale.episode_length_s}",
-                ]
-
-                def part(seed: int, n: int, output_dir: Path) -> list[str]:
-                    return base + [
-                        f"--eval.n_episodes={n}",
-                        f"--eval.batch_size={min(scale.eval_batch_size, n)}",
-                        f"--seed={seed}",
-                        f"--output_dir={output_dir}",
-                    ]
-
-                ranges = split_seeds(seeds[0], len(seeds), workers)
-                if len(ranges) == 1:
-                    st.sh(part(seeds[0], len(seeds), d / "eval"), d / "log.txt")
-                    return
-                dirs = [d / "parts" / f"seed{s}" for s, _ in ranges]
-                st.sh_side_by_side(
-                    [part(s, n, o) for (s, n), o in zip(ranges, dirs, strict=False)],
-                    [d / f"log_seed{s}.txt" for s, _ in ranges],
-                )
-                merge_eval_outputs(dirs, d / "eval")
-                st.commands.append(["lerobot-dextac-merge-eval", f"--output_dir={d / 'eval'}", *map(str, dirs)])
-
-            def check_eval(d: Path, seeds=seeds):
-                records = read_outcomes(d)
-                got = sorted(r["seed"] for r in records)
-                if not (d / "eval" / "eval_info.json").is_file():
-                    return "no eval_info.json"
-                return "" if got[: len(seeds)] == seeds else f"outcome records for seeds {got}, {seeds} wanted"
-
-            stages.append(
-                Stage(
-                    f"eval_{policy.key}_{size}ml",
-                    cfg,
-                    run_eval,
-                    check_eval,
-                    seeds=seeds,
-                    cost_s=15.0 + len(seeds) * scale.episode_length_s * 1.5,
-                )
-            )
-    return stages
+    return Stage(name, cfg, run_eval, check_eval, seeds=seeds,
+                 cost_s=15.0 + len(seeds) * scale.episode_length_s * 1.5)
 
 
 def read_outcomes(stage_dir: Path) -> list[dict]:

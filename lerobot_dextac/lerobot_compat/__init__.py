@@ -12,6 +12,7 @@ names; each function checks the layout it was written for and falls back (or say
 | :func:`replace_action_stats`: writes ``dataset_meta.stats["action"]`` from the policy constructor | lerobot-train normalises the action with the dataset's absolute-joint stats; ``dextac_act`` predicts [Δq, F, CoP] and needs their stats on every path (train, fine-tune, eval) | let a policy declare the stats of its targets (a ``PreTrainedPolicy.target_stats(dataset_meta)`` hook used by ``make_pre_post_processors``) |
 | :func:`set_port_baudrate`, :func:`release_port_lock`: ``port_handler.baudrate`` and ``is_using`` of the Dynamixel SDK | the SDK opens the port at the handler's stored rate, and a transfer that raised leaves its lock set, so a torque-off after a failure would be refused | a ``baudrate`` argument to ``DynamixelMotorsBus.connect`` and a lock reset on error in ``MotorsBus`` |
 | :func:`aggregate_datasets`: LeRobot's ``aggregate_datasets`` with ``aggregate_data`` told the data holds images | for a dataset without PNG images (video, the demos' default) LeRobot copies the data files through pandas, which cannot write the (415, 3) marker-cloud arrays (``ArrowTypeError``); its image path reads and writes them through ``datasets`` with the features schema. (``convert_image_to_video_dataset`` has the same pandas round trip) | use the ``datasets`` read/write with ``hf_features`` for every dataset in ``aggregate_data`` (and in ``dataset_tools._copy_data_without_images``) |
+| :func:`fix_episode_meta_locations` (run by :func:`aggregate_datasets` on its result) | LeRobot's ``aggregate_metadata`` writes ``meta/episodes/{chunk,file}_index`` before it knows which file the rows land in; after merging sources with one metadata file per episode the indices name missing files and a second aggregation fails | set both columns from the chunk/file ``append_or_create_parquet_file`` returns |
 | :func:`fast_episode_writes` (around ``lerobot-dextac-demos``' writing): ``load_episodes`` of ``dataset_metadata``/``dataset_writer`` reads only the columns it keeps, and ``embed_images`` of ``dataset_writer`` embeds a whole episode in one call | ``load_episodes`` loads every ``stats/*`` column through ``datasets`` and then drops them: building the ``Features`` of about 200 per-element stats columns of the marker clouds is 1.3 s of every ``LeRobotDataset.resume``. ``embed_images`` maps ``embed_table_storage`` row by row, which rebuilds the ``Features`` of the whole schema per frame (about 10 ms), with or without images. Same tables, same files | ``load_nested_dataset(..., columns=...)`` from ``load_episodes``; ``map(embed_table_storage, batched=True)`` (or skip it when the features hold no image) |
 | :func:`counting_quantile_stats` (installed by ``fast_episode_writes``): a subclass of ``compute_stats.RunningQuantileStats`` that sets its private running state from uint8 value counts and re-bins its histograms vectorised | the streaming encoder updates one per camera with every frame: 3 ms of numpy per 96x128 image, 23 ms of CPU per DexTac frame (7 cameras), twice the AV1 encoding; the Python loop over 5000 bins per re-binning. The same stats, bit for bit | count uint8 pixels per value in ``RunningQuantileStats.update`` (``np.bincount``) and vectorise ``_adjust_histograms`` |
 | :func:`blocking_streaming_encoder` (built by ``LeRobotDataset._build_streaming_encoder`` within ``fast_episode_writes``): ``StreamingVideoEncoder.feed_frame`` puts into its private per-camera queue without a timeout | LeRobot drops a frame that waits 0.1 s for a full encoder queue and only logs it: every later frame of that video then sits one step early against the data. A simulation can wait for its encoder | a ``drop_frames_when_behind: bool`` (``encoder_queue_timeout_s``) option of ``StreamingVideoEncoder`` / ``LeRobotDataset.create`` |
@@ -25,6 +26,7 @@ from lerobot_dextac.lerobot_compat.datasets import (
     blocking_streaming_encoder,
     counting_quantile_stats,
     fast_episode_writes,
+    fix_episode_meta_locations,
     install_fast_chunk_queries,
 )
 from lerobot_dextac.lerobot_compat.envs import eval_output_dir, lazy_async_vector_env
@@ -40,6 +42,7 @@ __all__ = [
     "adapt_lerobot_for_dextac_act",
     "add_views_to_live_display",
     "aggregate_datasets",
+    "fix_episode_meta_locations",
     "blocking_streaming_encoder",
     "counting_quantile_stats",
     "eval_output_dir",

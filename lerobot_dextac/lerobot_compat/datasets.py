@@ -51,7 +51,10 @@ class _WithImages:
 
 def aggregate_datasets(*args, **kwargs):
     """LeRobot's ``aggregate_datasets``, its data files copied through ``datasets`` with the features schema
-    (the path LeRobot takes for image datasets), so 2-D array features survive in video datasets too."""
+    (the path LeRobot takes for image datasets), so 2-D array features survive in video datasets too; then
+    :func:`fix_episode_meta_locations` on the result, so that it can be aggregated again."""
+    import inspect
+
     from lerobot.datasets import aggregate
 
     original = aggregate.aggregate_data
@@ -59,11 +62,42 @@ def aggregate_datasets(*args, **kwargs):
     def aggregate_data(src_meta, dst_meta, *a, **kw):
         return original(src_meta, _WithImages(dst_meta), *a, **kw)
 
+    bound = inspect.signature(aggregate.aggregate_datasets).bind(*args, **kwargs)
     aggregate.aggregate_data = aggregate_data
     try:
-        return aggregate.aggregate_datasets(*args, **kwargs)
+        result = aggregate.aggregate_datasets(*args, **kwargs)
     finally:
         aggregate.aggregate_data = original
+    root = bound.arguments.get("aggr_root")
+    if root is not None:
+        fix_episode_meta_locations(Path(root))
+    return result
+
+
+def fix_episode_meta_locations(root: Path) -> int:
+    """Make each row of ``meta/episodes/*.parquet`` name the file it sits in; returns the rows changed.
+
+    LeRobot 0.6.1's ``aggregate_metadata`` sets ``meta/episodes/{chunk,file}_index`` to the source's own file
+    index plus an offset *before* ``append_or_create_parquet_file`` decides where the rows go; when a source
+    kept one metadata file per episode (our demos, which save each episode durably) and the rows are appended
+    into one destination file, the indices name files that do not exist, and aggregating that dataset again
+    fails (FileNotFoundError on ``meta/episodes/chunk-000/file-001.parquet``). Upstream fix: set the two
+    columns from the chunk and file that ``append_or_create_parquet_file`` returns."""
+    import pandas as pd
+
+    changed = 0
+    for path in sorted(Path(root).glob("meta/episodes/chunk-*/file-*.parquet")):
+        chunk, file = int(path.parent.name.split("-")[1]), int(path.stem.split("-")[1])
+        df = pd.read_parquet(path)
+        wrong = (df["meta/episodes/chunk_index"] != chunk) | (df["meta/episodes/file_index"] != file)
+        if wrong.any():
+            changed += int(wrong.sum())
+            df["meta/episodes/chunk_index"] = chunk
+            df["meta/episodes/file_index"] = file
+            tmp = path.with_suffix(".parquet.tmp")
+            df.to_parquet(tmp, index=False)
+            tmp.replace(path)  # atomic: a stop leaves the old file or the new one
+    return changed
 
 
 _STATS_STATE = (

@@ -152,11 +152,17 @@ def report(paths: list[str], labels: list[str] | None = None) -> tuple[str, list
     if labels is not None and len(labels) != len(paths):
         raise ReportError(f"--labels gives {len(labels)} labels for {len(paths)} eval dirs")
     runs = [load_run(p) for p in paths]
+    versions = sorted({r.get("physics_version") or "none recorded" for run in runs for recs in run["sizes"].values()
+                       for r in recs})
+    if len(versions) > 1:
+        raise ReportError(f"these eval dirs ran on {len(versions)} physics versions {versions}: results of different "
+                          "physics never share a table; report each physics on its own")
     rows = _rows(runs, labels or [r["controller"] for r in runs], explicit=labels is not None)
     summaries = [summarize(run, label) for label, run in rows]
     sizes = sorted({s for r in runs for s in r["sizes"]})
     table_rows = [(s["label"], {size: Counter(c) for size, c in s["counts"].items()}) for s in summaries]
     text = fps_table(table_rows, sizes, label_header="policy / controller")
+    text += f"\nphysics version: {versions[0]}"
     width = label_width([s["label"] for s in summaries])
     text += "\n\n" + f"{'':<{width}}{'episodes':>10}{'|F err| N':>12}{'|CoP err| mm':>14}"
     for s in summaries:

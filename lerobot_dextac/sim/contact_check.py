@@ -160,10 +160,9 @@ def check_contact(
 ) -> ContactCheck:
     """Tilt and creep measurements of one setting (friction: the thumb rest's by default)."""
     from lerobot_dextac.sim.scene import THUMB_REST_FRICTION
+    from lerobot_dextac.task_settings import check_friction
 
-    mu = THUMB_REST_FRICTION if friction is None else float(friction)
-    if not (np.isfinite(mu) and 0.05 <= mu <= 2.0):
-        raise ValueError(f"friction must be in [0.05, 2.0], got {friction!r}")
+    mu = THUMB_REST_FRICTION if friction is None else check_friction("friction", friction)
     limit = np.degrees(np.arctan(mu))
     model, jx = _rig(settings, mu, load_n)
     dt = model.opt.timestep

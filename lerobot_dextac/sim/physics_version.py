@@ -14,7 +14,7 @@ Results of different physics never share a table, so every outcome record carrie
   and tracker settings, episode length), so a sensitivity sweep's points each get their own version.
 
 What is not physics stays out: seeds, image sizes, the teaching/deployment mode, the start, the teacher's
-style, the syringe offset a robustness point adds (each record states its own offset).
+style, the syringe offset a robustness point adds (``pose_offset``; each record states its own offset).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import numpy as np
 
 # Fields of SimConfig that are not physics (the rest are hashed).
 NOT_PHYSICS = ("syringe_ml", "seed", "start", "mode", "fixed_camera_hw", "tactile_hw", "render_images",
-               "extra_syringe_offset_m", "teacher_variation")
+               "extra_syringe_offset_m", "pose_offset", "teacher_variation")
 VERSION_CHARS = 12
 
 

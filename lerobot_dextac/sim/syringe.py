@@ -141,6 +141,38 @@ class SyringePoseRange:
 
 
 @dataclass(frozen=True)
+class SyringePoseOffset:
+    """A fixed shift of every seed's syringe pose, in the directions of :class:`SyringePoseRange` (lateral: across
+    the flange, normal: towards the palm, axial: along the barrel; roll about the barrel axis). Zero by default;
+    the robustness suite moves the syringe by it (``--env.pose_offset.lateral_mm=6``) while each seed keeps its
+    own draw within the range, so two offsets compare the same syringes moved. Not physics: a robustness point
+    states its offset in every outcome record instead of getting its own physics version."""
+
+    lateral_mm: float = 0.0
+    normal_mm: float = 0.0
+    axial_mm: float = 0.0
+    roll_deg: float = 0.0
+
+    def validate(self) -> None:
+        values = (self.lateral_mm, self.normal_mm, self.axial_mm, self.roll_deg)
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in values):
+            raise ValueError(f"pose_offset fields must be finite numbers, got {self!r}")
+        shift_mm = float(np.linalg.norm(values[:3]))
+        if shift_mm > MAX_EXTRA_OFFSET_M * 1000.0:
+            raise ValueError(
+                f"pose_offset (lateral, normal, axial) = {values[:3]!r} mm is {shift_mm:.1f} mm long; at most "
+                f"{MAX_EXTRA_OFFSET_M * 1000.0:g} mm keeps the syringe in the hand's reach"
+            )
+        if abs(self.roll_deg) > MAX_ROLL_RANGE_DEG:
+            raise ValueError(f"pose_offset.roll_deg must be in [-{MAX_ROLL_RANGE_DEG:g}, {MAX_ROLL_RANGE_DEG:g}] "
+                             f"degrees, got {self.roll_deg!r}")
+
+    def as_dict(self) -> dict[str, float]:
+        return {"lateral_mm": float(self.lateral_mm), "normal_mm": float(self.normal_mm),
+                "axial_mm": float(self.axial_mm), "roll_deg": float(self.roll_deg)}
+
+
+@dataclass(frozen=True)
 class SyringePose:
     """Placement of the syringe frame S in the hand base frame."""
 
@@ -169,6 +201,7 @@ def sample_pose(
     extra_offset_m: np.ndarray | None = None,
     axis_tilt_rad: float = AXIS_TILT_RAD,
     pose_range: SyringePoseRange | None = None,
+    pose_offset: SyringePoseOffset | None = None,
 ) -> SyringePose:
     """The syringe pose of episode ``seed``: nominal pose plus a seeded uniform perturbation within
     ``pose_range`` (None: the defaults). The same seed draws the same four numbers whatever the range, so a
@@ -176,7 +209,8 @@ def sample_pose(
 
     ``extra_offset_m`` (3,) adds a fixed offset in the base frame (the physics check's sensitivity sweep
     uses it to move the syringe further from where a demonstration had it). ``axis_tilt_rad`` tilts the
-    nominal axis (sensitivity sweeps; the default is the scene's).
+    nominal axis (sensitivity sweeps; the default is the scene's). ``pose_offset`` shifts and rolls the drawn
+    pose by fixed amounts in the range's own directions (robustness points; None: no shift).
     """
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= int(seed) < 2**31:
         raise ValueError(f"seed must be an integer in [0, 2**31), got {seed!r}")
@@ -192,6 +226,12 @@ def sample_pose(
         + rng.uniform(-1, 1) * (r.axial_mm / 1000.0) * axial
     )
     roll = rng.uniform(-1, 1) * np.radians(r.roll_deg)
+    if pose_offset is not None:
+        pose_offset.validate()
+        offset = offset + (
+            pose_offset.lateral_mm * lateral + pose_offset.normal_mm * normal + pose_offset.axial_mm * axial
+        ) / 1000.0
+        roll = roll + np.radians(pose_offset.roll_deg)
     if extra_offset_m is not None:
         extra = np.asarray(extra_offset_m, dtype=np.float64)
         if extra.shape != (3,) or not np.all(np.isfinite(extra)) or np.linalg.norm(extra) > MAX_EXTRA_OFFSET_M:

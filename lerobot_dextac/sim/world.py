@@ -20,10 +20,17 @@ from lerobot_dextac.servo import ServoSettings
 from lerobot_dextac.sim.marker_tracking import MarkerTracker, MarkerTrackingSettings
 from lerobot_dextac.sim.outcome import OutcomeMonitor
 from lerobot_dextac.sim.scene import THUMB_REST_FRICTION, build_model
-from lerobot_dextac.sim.syringe import AXIS_TILT_RAD, SyringePose, SyringePoseRange, sample_pose, syringe_spec
+from lerobot_dextac.sim.syringe import (
+    AXIS_TILT_RAD,
+    SyringePose,
+    SyringePoseOffset,
+    SyringePoseRange,
+    sample_pose,
+    syringe_spec,
+)
 from lerobot_dextac.tactile.biotip import read_markers
 from lerobot_dextac.tactile.gel_model import GelModel, PadContact
-from lerobot_dextac.task_settings import START_MODES, check_choice, check_image_hw
+from lerobot_dextac.task_settings import START_MODES, check_choice, check_friction, check_image_hw
 
 CONTROL_HZ = 30
 SUBSTEPS = 16
@@ -56,6 +63,8 @@ class SimConfig:
     teacher_variation: bool = True
     # Where each seed's syringe sits: half-widths of the uniform pose randomization (sim.syringe).
     pose_range: SyringePoseRange = field(default_factory=SyringePoseRange)
+    # A fixed shift of every seed's pose (robustness points; not physics, each record states it).
+    pose_offset: SyringePoseOffset = field(default_factory=SyringePoseOffset)
     # The XL330 settings the real hand runs (current-based position): torque ceiling = Kt x goal current.
     servo: ServoSettings = field(default_factory=ServoSettings)
     # What the BioTip's stereo tracker adds: marker noise, lost markers, one frame of latency.
@@ -69,6 +78,8 @@ class SimConfig:
         self.servo.validate()
         self.tracking.validate()
         self.pose_range.validate()
+        self.pose_offset.validate()
+        check_friction("thumb_rest_friction", self.thumb_rest_friction)
         for name in ("fixed_camera_hw", "tactile_hw"):
             check_image_hw(name, tuple(getattr(self, name)))
 
@@ -104,7 +115,7 @@ class DextacSim:
         extra = self.config.extra_syringe_offset_m
         self.pose: SyringePose = sample_pose(self.spec, self.config.seed, None if extra is None else np.asarray(extra),
                                              axis_tilt_rad=np.radians(self.config.axis_tilt_deg),
-                                             pose_range=self.config.pose_range)
+                                             pose_range=self.config.pose_range, pose_offset=self.config.pose_offset)
         model = build_model(self.spec, self.pose, thumb_rest_friction=self.config.thumb_rest_friction)
         model.actuator_gainprm[:, 0] *= self.config.servo_kp_scale
         model.actuator_biasprm[:, 1] *= self.config.servo_kp_scale

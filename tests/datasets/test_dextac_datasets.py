@@ -199,6 +199,14 @@ def test_sample_filter_keeps_frames_with_half_degree_change(demo_root, tmp_path)
     assert "0.5 deg" in (tmp_path / "filtered" / "README.md").read_text()
     with pytest.raises(FileExistsError):
         sample_filter.filter_dataset(demo_root, tmp_path / "filtered")
+    # A subset of the episodes (the data-efficiency suite's first N per size): the others are left out whole.
+    ep = np.asarray(tab["episode_index"])
+    one = sample_filter.filter_dataset(demo_root, tmp_path / "first", 0.5, "local/dextac_30ml", episodes=[1])
+    assert one["kept_frames"] == int((expected & (ep == 1)).sum()) and one["src_frames"] == int((ep == 1).sum())
+    assert LeRobotDataset("local/g", root=tmp_path / "first").meta.total_episodes == 1
+    with pytest.raises(ValueError, match=r"episodes \[7\] are not in"):
+        sample_filter.filter_dataset(demo_root, tmp_path / "bad", 0.5, "local/dextac_30ml", episodes=[0, 7])
+    assert not (tmp_path / "bad").exists()  # refused before anything was written
 
 
 def test_root_with_other_schema_is_refused_and_left_intact(demo_root):

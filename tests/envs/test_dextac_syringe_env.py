@@ -340,3 +340,43 @@ def test_render_size_is_checked():
         DextacSyringeEnvConfig(render_height=720)
     with pytest.raises(ValueError, match="480x640"):
         DextacSyringeEnv(render_hw=(960, 1280))
+
+
+def test_pose_offset_and_press_friction_reach_the_sim_and_every_record(tmp_path):
+    """The robustness suite's two env settings: the offset moves the syringe (not physics: same version), the
+    friction is other physics (its own version); both stated in the outcome record."""
+    import json
+
+    import draccus
+
+    from lerobot_dextac.envs.dextac_syringe_env import DextacSyringeEnv
+    from lerobot_dextac.sim.syringe import SyringePoseOffset
+
+    cfg = draccus.parse(DextacSyringeEnvConfig, args=["--pose_offset.lateral_mm=6", "--press_friction=0.5",
+                                                      "--episode_length_s=0.1", f"--outcome_dir={tmp_path}"])
+    assert cfg.pose_offset == SyringePoseOffset(lateral_mm=6.0) and cfg.press_friction == 0.5
+    with pytest.raises(ValueError, match=r"press_friction must be a friction coefficient in \[0.05, 2.0\], got 3"):
+        DextacSyringeEnvConfig(press_friction=3)
+    with pytest.raises(ValueError, match="pose_offset.roll_deg must be in"):
+        DextacSyringeEnvConfig(pose_offset=SyringePoseOffset(roll_deg=40.0))
+    records = {}
+    for name, kw in (("moved", cfg.env_kwargs(30, str(tmp_path / "moved"))),
+                     ("nominal", DextacSyringeEnvConfig(episode_length_s=0.1).env_kwargs(30, str(tmp_path / "nom")))):
+        env = DextacSyringeEnv(**{**kw, "fixed_camera_hw": (16, 16), "tactile_hw": (16, 16)})
+        try:
+            env.reset(seed=1000)
+            if name == "moved":
+                assert env.sim.config.thumb_rest_friction == 0.5
+                assert env.sim.config.pose_offset == cfg.pose_offset
+            for _ in range(3):
+                *_, terminated, truncated, _ = env.step(env.action_space.sample() * 0)
+                if terminated or truncated:
+                    break
+        finally:
+            env.close()
+        files = list((tmp_path / ("moved" if name == "moved" else "nom")).glob("*.jsonl"))
+        records[name] = json.loads(files[0].read_text().splitlines()[0])
+    assert records["moved"]["pose_offset"] == {"lateral_mm": 6.0, "normal_mm": 0.0, "axial_mm": 0.0, "roll_deg": 0.0}
+    assert records["moved"]["press_friction"] == 0.5 and records["nominal"]["press_friction"] == 0.7
+    assert records["moved"]["physics_version"] != records["nominal"]["physics_version"]
+    assert set(records["nominal"]["lost_contact"]) == {"thumb", "index", "middle"}

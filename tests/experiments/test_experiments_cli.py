@@ -5,16 +5,13 @@ import shutil
 
 import pytest
 
-from lerobot_dextac.experiments.suite import (
-    DEMO_SEED_BASE,
-    EVAL_SEED_BASE,
-    SCALES,
-    build_stages,
-)
+from lerobot_dextac.experiments.plan import build_stages
+from lerobot_dextac.experiments.suite import DEMO_SEED_BASE, EVAL_SEED_BASE, SCALES
 
 
 def test_paper_plan_follows_the_paper_and_keeps_seeds_apart(tmp_path):
-    stages = {s.name: s for s in build_stages("all", "paper", tmp_path)}
+    stages = {s.name: s for s in build_stages("ablation", "paper", tmp_path)}
+    stages |= {s.name: s for s in build_stages("zero_shot", "paper", tmp_path)}
     assert [n for n in stages if n.startswith("demos_")] == ["demos_30ml", "demos_50ml", "demos_60ml"]
     assert all(len(stages[f"demos_{s}ml"].seeds) == 30 for s in (30, 50, 60))
     assert {"train_dextac", "train_no_tactile"} <= set(stages)
@@ -108,10 +105,12 @@ def test_workers_split_an_eval_stage_by_seed_range_and_merge_it(tmp_path, monkey
 
 
 @pytest.mark.slow
+@pytest.mark.first
+@pytest.mark.timeout(3600)  # every suite's stages, about 12 min on 2 free cores
 def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     """Every stage runs with LeRobot's own commands and writes well-formed outputs; a rerun reuses them,
     a corrupt output is redone, a changed configuration is refused. Checks no success rate."""
-    from lerobot_dextac.experiments import suite
+    from lerobot_dextac.experiments import plan, suite
     from lerobot_dextac.scripts import experiments
 
     out = tmp_path / "exp"
@@ -134,9 +133,24 @@ def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     for fig in ("fig7_success.png", "fig6_thumb_errors.png", "fig5_tactile_command.png", "training_loss.png"):
         assert (out / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     trials = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
-    assert len(trials) == 3 * 4 and {t["policy"] for t in trials} == {"DexTac", "w/o CoP", "w/o Tactile"}
+    stages = plan.build_stages("all", "smoke", out)
+    evals = [s for s in stages if "policy" in s.config]
+    assert len(trials) == len(evals) and {t["stage"] for t in trials} == {s.name for s in evals}
+    assert {t["policy"] for t in trials} == {"DexTac", "w/o CoP", "w/o Tactile", "DexTac w/o RGB"}
     assert all(t["outcome"] in ("failure", "partial", "success") for t in trials)
-    names = [s.name for s in suite.build_stages("all", "smoke", out)]
+    # The robustness points ran what they say: the offset or the friction is in each record.
+    by_stage = {t["stage"]: t for t in trials}
+    assert by_stage["robust_lateral_mm_10_dextac"]["pose_offset"]["lateral_mm"] == 10.0
+    assert by_stage["robust_press_friction_0.5_no_cop"]["press_friction"] == 0.5
+    assert by_stage["robust_press_friction_0.5_no_cop"]["physics_version"] != by_stage["eval_no_cop_30ml"][
+        "physics_version"]
+    assert by_stage["eval_dextac_grasped_30ml"]["start"] == "grasped"
+    for needle in ("## Robustness", "## Data efficiency", "## Table III", "## Two training seeds"):
+        assert needle in report, needle
+    for fig in ("fig_robust_lateral_mm.png", "fig_robust_press_friction.png", "fig8_data_efficiency.png",
+                "fig7c_tactile_only.png"):
+        assert (out / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", fig
+    names = [s.name for s in stages]
     for name in names:
         rec = json.loads((out / name / "stage.json").read_text())
         assert rec["status"] == "done" and rec["commands"] and rec["wall_s"] >= 0

@@ -51,6 +51,20 @@ def test_two_workers_write_what_one_process_writes(tmp_path):
     assert not (tmp_path / "two" / ".dextac_30ml.parts").exists()
     rep = integrity.check_dataset(roots[1], "local/dextac_30ml")
     assert rep.ok, rep.failures
+    # Every episode's metadata row names the file it sits in, so the merged dataset can be aggregated again
+    # (as the experiments' training dataset does); LeRobot 0.6.1 alone leaves names of missing files here.
+    import pandas as pd
+
+    for path in (roots[1] / "meta" / "episodes").glob("chunk-*/file-*.parquet"):
+        rows = pd.read_parquet(path, columns=["meta/episodes/chunk_index", "meta/episodes/file_index"])
+        assert {(int(c), int(f)) for c, f in rows.itertuples(index=False)} == {
+            (int(path.parent.name[6:]), int(path.stem[5:]))
+        }
+    from lerobot_dextac.lerobot_compat import aggregate_datasets
+
+    aggregate_datasets(["local/a", "local/b"], "local/ab", roots=roots, aggr_root=tmp_path / "ab",
+                       concatenate_data=False)
+    assert LeRobotDataset("local/ab", root=tmp_path / "ab").meta.total_episodes == 6
 
 
 def test_workers_with_resume_is_refused(tmp_path):

@@ -9,7 +9,7 @@ import pytest
 from lerobot_dextac.scripts.report import ReportError, load_run, main, report
 
 
-def _write_run(root, controller, outcomes_by_size, pc_by_size=None, n_by_size=None, split=2):
+def _write_run(root, controller, outcomes_by_size, pc_by_size=None, n_by_size=None, split=2, physics="abc123"):
     """A fake lerobot-eval output dir: eval_info.json + outcome records spread over ``split`` worker files."""
     root.mkdir(parents=True)
     rec_dir = root / "dextac_outcomes"
@@ -23,7 +23,7 @@ def _write_run(root, controller, outcomes_by_size, pc_by_size=None, n_by_size=No
         per_group[f"dextac_syringe_{size}ml"] = {"pc_success": pc, "n_episodes": n}
         for i, o in enumerate(outcomes):
             rec = {"env": "dextac_syringe", "syringe_ml": size, "controller": controller, "seed": 1000 + i,
-                   "outcome": o, "success": o == "success", "reason": f"because {o}",
+                   "physics_version": physics, "outcome": o, "success": o == "success", "reason": f"because {o}",
                    "mean_force_error_n": {"thumb": 1.0, "index": 0.5, "middle": None},
                    "mean_cop_error_mm": {"thumb": 2.0, "index": 1.0, "middle": 0.0}}
             files[i % split].write(json.dumps(rec) + "\n")
@@ -45,6 +45,7 @@ def test_table_counts_and_rates(tmp_path, capsys):
     # 0 of 4 and 4 of 6 successes: Wilson 95 % intervals [0, 49.0] % and [30.0, 90.3] % (z = 1.96).
     assert lines[1].split() == ["position", "2/2/0", "0/0/0", "0.0", "[0.0,", "49.0]"]
     assert lines[2].split() == ["force_cop", "0/1/3", "1/0/1", "66.7", "[30.0,", "90.3]"]
+    assert lines[3] == "physics version: abc123"
     rows = json.loads((tmp_path / "t.json").read_text())
     assert [r["label"] for r in rows] == ["position", "force_cop"]
     assert rows[0]["mean_force_error_n"] == pytest.approx(0.75)  # the None (no reading) is left out
@@ -122,3 +123,10 @@ def test_records_folder_without_eval_info(tmp_path):
     (run / "eval_info.json").unlink()
     _, (s,) = report([str(run / "dextac_outcomes")])
     assert s["n_episodes"] == 2 and s["success_rate_pc"] == 0.0
+
+
+def test_two_physics_versions_never_share_a_table(tmp_path):
+    a = _write_run(tmp_path / "a", "force", {30: ["success"]}, physics="aaa")
+    b = _write_run(tmp_path / "b", "force_cop", {30: ["success"]}, physics="bbb")
+    with pytest.raises(ReportError, match=r"2 physics versions \['aaa', 'bbb'\]"):
+        report([str(a), str(b)])

@@ -43,5 +43,5 @@ def test_creep_falls_with_impratio():
 
 
 def test_bad_friction_is_refused():
-    with pytest.raises(ValueError, match="friction must be in"):
+    with pytest.raises(ValueError, match=r"friction must be a friction coefficient in \[0.05, 2.0\]"):
         check_contact(scene_contact_settings(), friction=-1.0)

@@ -58,3 +58,32 @@ def test_bad_pose_range_names_the_field(field, value):
 
     with pytest.raises(ValueError, match=rf"pose_range\.{field} must be in"):
         sample_pose(syringe_spec(30), 0, pose_range=SyringePoseRange(**{field: value}))
+
+
+def test_pose_offset_moves_every_seeds_draw_by_the_same_amount():
+    """A robustness point's offset shifts and rolls the seed's own draw: the same syringe, moved."""
+    from lerobot_dextac.sim.syringe import SyringePoseOffset, nominal_axis
+
+    spec = syringe_spec(30)
+    for seed in (1000, 1001):
+        base = sample_pose(spec, seed)
+        moved = sample_pose(spec, seed, pose_offset=SyringePoseOffset(lateral_mm=6.0, normal_mm=-3.0))
+        axis = nominal_axis()
+        normal = np.cross(axis, [1.0, 0.0, 0.0])  # the range's normal direction (z x lateral)
+        np.testing.assert_allclose(moved.origin_m - base.origin_m, [0.006, 0, 0] - 0.003 * normal, atol=1e-12)
+        rolled = sample_pose(spec, seed, pose_offset=SyringePoseOffset(roll_deg=10.0))
+        np.testing.assert_allclose(rolled.origin_m, base.origin_m, atol=1e-12)
+        cos = float(rolled.rotation[:, 0] @ base.rotation[:, 0])
+        assert cos == pytest.approx(np.cos(np.radians(10.0)), abs=1e-9)
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"lateral_mm": 10.0, "normal_mm": 8.0}, r"is 12\.8 mm long; at most 12 mm"),
+    ({"roll_deg": -31.0}, r"pose_offset\.roll_deg must be in \[-30, 30\] degrees, got -31"),
+    ({"axial_mm": float("inf")}, "pose_offset fields must be finite numbers"),
+])
+def test_bad_pose_offset_names_the_value(kw, match):
+    from lerobot_dextac.sim.syringe import SyringePoseOffset
+
+    with pytest.raises(ValueError, match=match):
+        sample_pose(syringe_spec(30), 0, pose_offset=SyringePoseOffset(**kw))

@@ -1,0 +1,31 @@
+"""The robustness tables read success and thumb slip from the outcome records, with Wilson intervals."""
+
+from lerobot_dextac.experiments.robustness import AXES, robustness_table, thumb_slipped
+from lerobot_dextac.experiments.suite import POLICIES
+
+
+def _rec(outcome, thumb_lost, version="v1"):
+    return {"outcome": outcome, "physics_version": version,
+            "lost_contact": {"thumb": thumb_lost, "index": False, "middle": False}}
+
+
+def test_thumb_slip_is_the_lost_thumb_contact_or_an_old_records_reason():
+    assert thumb_slipped(_rec("partial", True)) and not thumb_slipped(_rec("failure", False))
+    assert thumb_slipped({"outcome": "partial", "reason": "thumb slipped off the plunger during the push"})
+    assert not thumb_slipped({"outcome": "partial", "reason": "middle lost contact during the push"})
+
+
+def test_table_rows_count_each_point_and_name_its_physics():
+    axis = next(a for a in AXES if a.key == "lateral_mm")
+    results = {}
+    for p in POLICIES:
+        results[(axis.key, p.key, 0)] = [_rec("success", False)] * 4
+        # At 10 mm: 1 success of 4, and 3 thumb slips (each a partial).
+        results[(axis.key, p.key, 10)] = [_rec("success", False)] + [_rec("partial", True)] * 3
+    lines = robustness_table(axis, results, [0, 10])
+    assert lines[0].startswith("| lateral_mm (mm) | physics |") and "DexTac thumb slip" in lines[0]
+    nominal, moved = lines[2], lines[3]
+    assert nominal.startswith("| 0 (nominal) | v1 |") and "4/4: 100.0 % [51.0, 100.0]" in nominal
+    # 1 of 4: Wilson 95 % [4.6, 69.9] %; 3 of 4: [30.1, 95.4] %.
+    assert moved.startswith("| 10 | v1 |") and moved.count("1/4: 25.0 % [4.6, 69.9]") == 3
+    assert moved.count("3/4: 75.0 % [30.1, 95.4]") == 3

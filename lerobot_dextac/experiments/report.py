@@ -39,13 +39,16 @@ def _matplotlib():
     return matplotlib
 
 
-def learning_curves(out: Path) -> dict[str, dict[str, list[tuple[int, float]]]]:
-    """network -> loss term -> [(step, value)], parsed from lerobot-train's log lines in train_*/log.txt.
+def learning_curves(out: Path, stages: list[str] | None = None) -> dict[str, dict[str, list[tuple[int, float]]]]:
+    """network -> loss term -> [(step, value)], parsed from lerobot-train's log lines in train_*/log.txt (only
+    the train stages named in ``stages``, when given).
 
     lerobot-train prints the step rounded from 1000 on ("step:1K"); the exact step is then read from the
     progress bar's counter that precedes the log line."""
     curves: dict[str, dict[str, list[tuple[int, float]]]] = {}
     for log in sorted(Path(out).glob("train_*/log.txt")):
+        if stages is not None and log.parent.name not in stages:
+            continue
         terms: dict[str, dict[int, float]] = {}
         for raw in log.read_text(errors="replace").split("\n"):
             for chunk in raw.split("\r"):
@@ -111,22 +114,31 @@ def curve_table(curves) -> list[str]:
     return lines
 
 
-def _suite_sections(sp, report_dir: Path) -> list[str]:
-    """The sections of the suites beyond Tables I-II that this run holds."""
+def _suite_sections(sp, report_dir: Path, done: set[str]) -> list[str]:
+    """The sections of the suites beyond Tables I-II that this run holds; a section whose evals have not all
+    finished says how many have (robustness shows the points that have)."""
     from lerobot_dextac.experiments.data_efficiency import data_efficiency_section
     from lerobot_dextac.experiments.robustness import robustness_section
     from lerobot_dextac.experiments.tactile_only import tactile_only_section
     from lerobot_dextac.experiments.training_seeds import training_seeds_section
 
+    out, plan = sp.plan.out, sp.plan
     lines: list[str] = []
-    if sp.training_seeds:
-        lines += training_seeds_section(sp.plan.out, sp.plan, sp.training_seeds)
-    if sp.robustness:
-        lines += robustness_section(sp.plan.out, sp.plan, sp.robustness, report_dir)
-    if sp.data_efficiency:
-        lines += data_efficiency_section(sp.plan.out, sp.plan, sp.data_efficiency, report_dir)
-    if sp.tactile_only:
-        lines += tactile_only_section(sp.plan.out, sp.plan, sp.tactile_only, report_dir)
+    for title, evals, section in (
+        ("Two training seeds", sp.training_seeds, lambda: training_seeds_section(out, plan, sp.training_seeds)),
+        ("Robustness", sp.robustness, lambda: robustness_section(out, plan, sp.robustness, report_dir, done)),
+        ("Data efficiency", sp.data_efficiency,
+         lambda: data_efficiency_section(out, plan, sp.data_efficiency, report_dir)),
+        ("Table III", sp.tactile_only, lambda: tactile_only_section(out, plan, sp.tactile_only, report_dir)),
+    ):
+        if not evals:
+            continue
+        finished = sum(st.name in done for st in evals.values())
+        if finished == len(evals) or (title == "Robustness" and finished):
+            lines += section()
+        else:
+            lines += [f"## {title}", "", f"{finished} of {len(evals)} eval stages have finished; the section waits "
+                      "for all of them.", ""]
     return lines
 
 
@@ -337,7 +349,12 @@ def write_report(suite_plan, stage_records: dict[str, dict], report_dir: Path) -
     suite's section, the stages, seeds and wall times."""
     sp = suite_plan
     out, suite, scale = sp.plan.out, sp.suite, sp.plan.scale_name
+    done = set(stage_records)  # a partial run (--report-only) reports what has finished
     suite_sizes = sp.table_sizes()
+    table_evals = [sp.ablation.evals[(p.key, s)].name for p in POLICIES for s in suite_sizes]
+    missing = [n for n in table_evals if n not in done]
+    if missing:
+        suite_sizes = []
     trials = {s: sp.plan.scale.trials(s) for s in suite_sizes}
     results = collect(out, suite_sizes, trials)
     physics = require_one_physics(results)
@@ -350,6 +367,9 @@ def write_report(suite_plan, stage_records: dict[str, dict], report_dir: Path) -
         "`trials.jsonl` (the physics decides each outcome, see docs/physics.md).",
         "",
     ]
+    if missing:
+        lines += [f"Tables I-II: {len(table_evals) - len(missing)} of {len(table_evals)} eval stages have finished; "
+                  "the tables wait for all of them.", ""]
     if suite_sizes:
         lines += [f"Physics version of Tables I-II: `{physics or 'none recorded (before physics versions)'}` "
                   "(`lerobot_dextac.sim.physics_version`, a hash of every physical figure); success rates carry "
@@ -380,8 +400,8 @@ def write_report(suite_plan, stage_records: dict[str, dict], report_dir: Path) -
             f"- Fig. 5: ![tactile command]({names[2]})",
             "",
         ]
-    lines += _suite_sections(sp, report_dir)
-    curves = learning_curves(out)
+    lines += _suite_sections(sp, report_dir, done)
+    curves = learning_curves(out, [st.name for st in sp.stages])
     training = training_figure(curves, report_dir)
     if training:
         lines += [
@@ -425,7 +445,7 @@ def write_report(suite_plan, stage_records: dict[str, dict], report_dir: Path) -
     report_dir.mkdir(parents=True, exist_ok=True)
     with open(report_dir / "trials.jsonl", "w") as fh:  # every trial of the run, named by its eval stage
         for st in sp.stages:
-            if "policy" not in st.config:
+            if "policy" not in st.config or st.name not in done:
                 continue
             for r in sorted(read_outcomes(out / st.name), key=lambda r: r["seed"])[: len(st.seeds)]:
                 slim = {k: v for k, v in r.items() if k != "thumb_trace"}  # traces stay in the eval folders

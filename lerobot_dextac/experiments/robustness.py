@@ -169,10 +169,13 @@ def robustness_figure(axis: Axis, results, values, fig_dir) -> str:
     return name
 
 
-def robustness_section(out, plan: Plan, points, report_dir) -> list[str]:
-    """The report's robustness part: per axis its table and figure."""
+def robustness_section(out, plan: Plan, points, report_dir, done: set[str] | None = None) -> list[str]:
+    """The report's robustness part: per axis its table and figure, of the values whose three policies' evals
+    have finished (``done``: the finished stage names; None: all)."""
     from lerobot_dextac.experiments.report import one_physics, stage_results
 
+    if done is not None:
+        points = {k: st for k, st in points.items() if st.name in done}
     results = stage_results(out, points, lambda key: plan.scale.trials(int(key[2]) if key[0] == "syringe_ml"
                                                                         else NOMINAL_SIZE_ML))
     # Every axis but friction runs the nominal physics: one version among them, or the run mixes two.
@@ -188,7 +191,13 @@ def robustness_section(out, plan: Plan, points, report_dir) -> list[str]:
         "",
     ]
     for axis in AXES:
-        values = list(axis.values[plan.scale_name])
-        lines += [f"### {axis.label}", "", *robustness_table(axis, results, values), "",
-                  f"![{axis.key}]({robustness_figure(axis, results, values, report_dir)})", ""]
+        planned = list(axis.values[plan.scale_name])
+        values = [v for v in planned if all((axis.key, p.key, v) in results for p in POLICIES)]
+        if not values:
+            lines += [f"### {axis.label}", "", "Not run yet.", ""]
+            continue
+        waiting = [_value_text(v) for v in planned if v not in values]
+        lines += [f"### {axis.label}", "", *robustness_table(axis, results, values), ""]
+        lines += [f"Not run yet: {', '.join(waiting)}.", ""] if waiting else []
+        lines += [f"![{axis.key}]({robustness_figure(axis, results, values, report_dir)})", ""]
     return lines

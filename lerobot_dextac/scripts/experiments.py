@@ -24,7 +24,7 @@ from pathlib import Path
 
 def main(argv: list[str] | None = None) -> int:
     from lerobot_dextac.experiments.plan import SUITES, plan_suite
-    from lerobot_dextac.experiments.stages import Runner, StageError
+    from lerobot_dextac.experiments.stages import Runner, StageError, read_record
     from lerobot_dextac.experiments.suite import SCALES
 
     p = argparse.ArgumentParser(prog="lerobot-dextac-experiments", description=__doc__,
@@ -41,6 +41,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="where lerobot-train and lerobot-eval run the policies (a GPU machine: cuda)")
     p.add_argument("--eval-batch-size", type=int, default=None,
                    help="envs per lerobot-eval batch (default: the scale's; same results, faster on many cores)")
+    p.add_argument("--report-only", action="store_true",
+                   help="run nothing: write the report of the stages that have finished (a long run, part way)")
     args = p.parse_args(argv)
     if args.workers < 1:
         p.error(f"--workers must be >= 1, got {args.workers}")
@@ -52,7 +54,12 @@ def main(argv: list[str] | None = None) -> int:
     suite = plan_suite(args.suite, args.scale, out, workers=args.workers, device=args.device,
                        eval_batch_size=args.eval_batch_size)
     try:
-        records = Runner(out, suite.stages, log=lambda m: print(m, flush=True)).run()
+        runner = Runner(out, suite.stages, log=lambda m: print(m, flush=True))
+        if args.report_only:
+            records = {st.name: read_record(out / st.name) for st in suite.stages if runner.status(st) == "reuse"}
+            print(f"{len(records)} of {len(suite.stages)} stages have finished")
+        else:
+            records = runner.run()
     except StageError as err:
         print(f"lerobot-dextac-experiments: {err}", file=sys.stderr)
         return 1

@@ -179,6 +179,25 @@ def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     assert (ckpts / "000004" / "pretrained_model" / "model.safetensors").is_file()
     assert log.count("reused") == len(names) - 1
 
+    # Each suite alone finds its stages made (shared with `all`) and writes its own report.
+    for name, needle, absent in (("robustness", "## Robustness", "## Data efficiency"),
+                                 ("data_efficiency", "## Data efficiency", "## Table I:"),
+                                 ("tactile_only", "## Table III", "## Robustness"),
+                                 ("training_seeds", "## Two training seeds", "## Table III")):
+        assert experiments.main(["--suite", name, "--scale", "smoke", "--out", str(out)]) == 0
+        assert " running " not in capsys.readouterr().out, name
+        text = (out / "report.md").read_text()
+        assert needle in text and absent not in text, name
+
+    # --report-only on a run part way: nothing runs, the finished points are reported and the rest named.
+    (out / "robust_lateral_mm_10_dextac" / "stage.json").unlink()
+    assert experiments.main(["--suite", "robustness", "--scale", "smoke", "--out", str(out), "--report-only"]) == 0
+    log = capsys.readouterr().out
+    assert " running " not in log and "stages have finished" in log
+    text = (out / "report.md").read_text()
+    assert "Not run yet: 10." in text and "| 10 |" not in text.split("### syringe normal")[0]
+    assert not (out / "robust_lateral_mm_10_dextac" / "stage.json").exists()
+
     rec_path = out / "train_dextac" / "stage.json"
     rec = json.loads(rec_path.read_text())
     rec["config_hash"] = "0" * 16  # as if made under another configuration

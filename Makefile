@@ -36,7 +36,8 @@ demo: install
 check: install
 	$(VENV)/bin/lerobot-dextac-check --first-seed 1000 --seeds 20
 
-# The paper's Tables I/II from learned policies (resumable: rerun to continue). SCALE=smoke|small|paper
+# Every suite: the paper's Tables I-III and Figs. 5-8 from learned policies, and the robustness curves
+# (resumable: rerun to continue; about 11 h at paper scale on 2 CPU cores, docs/experiments.md). SCALE=smoke|small|paper
 SCALE ?= paper
 experiments: install
 	$(VENV)/bin/lerobot-dextac-experiments --suite all --scale $(SCALE) --out outputs/exp_$(SCALE)

@@ -58,5 +58,6 @@ echo
 echo "-- learned smoke run ($DEMO_EPISODES demonstrations, $TRAIN_STEPS steps: a pipeline check, not a result) --"
 "$BIN/lerobot-dextac-report" "$D/eval/learned_smoke" --labels "dextac_act smoke (force_cop)"
 echo
-echo "Learned policies at the paper's scale (90 demonstrations, 2k steps, 20 trials per cell): docs/results/report.md;"
-echo "'make experiments' reruns them, resumably, in about 2 h of CPU time here (docs/experiments.md)."
+echo "Learned policies at the paper's scale (90 demonstrations, 2k steps, 20 trials per cell): docs/results/report.md."
+echo "Tables I-II take about 2 h on 2 CPU cores (lerobot-dextac-experiments --suite ablation_zero_shot --scale paper), every"
+echo "suite about 11 h (make experiments); both resume where they stopped (docs/experiments.md)."

@@ -1,7 +1,7 @@
 """Which stages each ``--suite`` runs: the suites share stages (the same name and configuration hash), so a
 stage two suites need runs once, and a later suite reuses what an earlier run made.
 
-- ``ablation`` (Table I) and ``zero_shot`` (Table II): :func:`.suite.ablation_stages`;
+- ``ablation`` (Table I), ``zero_shot`` (Table II) and ``ablation_zero_shot`` (both): :func:`.suite.ablation_stages`;
 - ``robustness``: :mod:`.robustness` (the ablation's networks under perturbations);
 - ``data_efficiency``: :mod:`.data_efficiency` (Fig. 8);
 - ``tactile_only``: :mod:`.tactile_only` (Table III, Fig. 7c);
@@ -21,8 +21,10 @@ from lerobot_dextac.experiments.suite import POLICIES, Ablation, Plan, ablation_
 from lerobot_dextac.experiments.tactile_only import tactile_only_stages
 from lerobot_dextac.experiments.training_seeds import training_seed_stages
 
-SUITES = ("ablation", "zero_shot", "robustness", "data_efficiency", "tactile_only", "training_seeds", "all")
-TABLE_SUITES = ("ablation", "zero_shot", "robustness", "training_seeds", "all")  # suites that run Tables I-II's evals
+SUITES = ("ablation", "zero_shot", "ablation_zero_shot", "robustness", "data_efficiency", "tactile_only",
+          "training_seeds", "all")
+# The suites that run Tables I-II's evals (of one table, or of both).
+TABLE_SUITES = ("ablation", "zero_shot", "ablation_zero_shot", "robustness", "training_seeds", "all")
 
 
 @dataclass

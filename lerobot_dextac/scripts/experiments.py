@@ -30,8 +30,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="lerobot-dextac-experiments", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--suite", choices=SUITES, default="all",
-                   help="ablation (Table I), zero_shot (Table II), robustness (perturbation curves), data_efficiency "
-                        "(Fig. 8), tactile_only (Table III), training_seeds (a second seed per network), or all")
+                   help="ablation (Table I), zero_shot (Table II), ablation_zero_shot (both), robustness (perturbation "
+                        "curves), data_efficiency (Fig. 8), tactile_only (Table III), training_seeds (a second "
+                        "seed per network), or all")
     p.add_argument("--scale", choices=list(SCALES), default="smoke",
                    help="smoke (minutes, checks the pipeline), small, or paper (the paper's counts)")
     p.add_argument("--out", required=True, help="run folder (created; rerun with the same folder to resume)")

@@ -55,8 +55,10 @@ def plan_suite(suite: str, scale_name: str, out: Path, workers: int = 1, device:
     ab = ablation_stages(plan)
     sp = SuitePlan(suite, plan, ab, [])
     wanted: list[Stage] = []  # the stages the suite's results read; their inputs are added below
-    for size in sp.table_sizes():
-        wanted += [ab.evals[(p.key, size)] for p in POLICIES]
+    # Network by network (DexTac's first: it serves two rows), so that each network's evals run as soon as it is
+    # trained, before the next training.
+    for p in sorted(POLICIES, key=lambda p: p.network != "dextac"):
+        wanted += [ab.evals[(p.key, size)] for size in sp.table_sizes()]
     if suite in ("robustness", "all"):
         sp.robustness = robustness_stages(plan, ab)
         wanted += list(sp.robustness.values())
@@ -69,15 +71,15 @@ def plan_suite(suite: str, scale_name: str, out: Path, workers: int = 1, device:
     if suite in ("training_seeds", "all"):
         extra, sp.training_seeds = training_seed_stages(plan, ab)
         wanted += extra + list(sp.training_seeds.values())
-    sp.stages = _with_inputs(wanted, [*ab.demos, ab.dataset, *ab.trains.values()])
+    sp.stages = _with_inputs(wanted, [*ab.demos, ab.dataset], pool=list(ab.trains.values()))
     return sp
 
 
-def _with_inputs(wanted: list[Stage], base: list[Stage]) -> list[Stage]:
+def _with_inputs(wanted: list[Stage], base: list[Stage], pool: list[Stage] = ()) -> list[Stage]:
     """``wanted`` and every stage it reads (through the ``input``/``inputs`` hashes of their configurations), each
-    once, in run order: the ablation's demonstrations, dataset and networks first, then the rest in the order
-    listed, each after what it reads (so the cheap evals of the ablation's networks come before new trainings)."""
-    by_hash = {st.hash: st for st in [*base, *wanted]}
+    once, in run order: the ablation's demonstrations and dataset first, then the rest in the order listed, each
+    right after what it reads (so a network's evals run before the next training)."""
+    by_hash = {st.hash: st for st in [*base, *pool, *wanted]}  # pool: stages only ever read
     needed: dict[str, Stage] = {}
 
     def need(st: Stage) -> None:

@@ -9,7 +9,10 @@ def test_robustness_reuses_the_ablation_networks_and_its_nominal_evals(tmp_path)
     sp = plan_suite("robustness", "paper", tmp_path)
     ab = sp.ablation
     names = [s.name for s in sp.stages]
-    assert names[:6] == ["demos_30ml", "demos_50ml", "demos_60ml", "dataset", "train_dextac", "train_no_tactile"]
+    assert names[:5] == ["demos_30ml", "demos_50ml", "demos_60ml", "dataset", "train_dextac"]
+    # DexTac's network serves DexTac and w/o CoP: their evals run before the w/o Tactile network trains.
+    assert names.index("train_no_tactile") == 5 + 8 and all(n.startswith(("eval_dextac", "eval_no_cop"))
+                                                             for n in names[5:13])
     # Nominal points and the size axis are the Tables I-II evals themselves, not new runs.
     assert sp.robustness[("lateral_mm", "dextac", 0)] is ab.evals[("dextac", 30)]
     assert sp.robustness[("press_friction", "no_cop", 0.7)] is ab.evals[("no_cop", 30)]

@@ -142,17 +142,6 @@ def _suite_sections(sp, report_dir: Path, done: set[str]) -> list[str]:
     return lines
 
 
-def collect(out: Path, sizes: list[int], trials: dict[int, int]) -> dict[str, dict[int, list[dict]]]:
-    """policy label -> size -> the records of the lowest ``trials[size]`` seeds (lerobot-eval's own count)."""
-    table: dict[str, dict[int, list[dict]]] = {}
-    for p in POLICIES:
-        table[p.label] = {}
-        for size in sizes:
-            recs = sorted(read_outcomes(out / f"eval_{p.key}_{size}ml"), key=lambda r: r["seed"])
-            table[p.label][size] = recs[: trials[size]]
-    return table
-
-
 def _fps(records: list[dict]) -> tuple[int, int, int]:
     c = Counter(r["outcome"] for r in records)
     return c["failure"], c["partial"], c["success"]
@@ -168,12 +157,6 @@ def _rate_ci(cells: list[tuple[int, int, int]]) -> str:
     return rate_with_interval(sum(c[2] for c in cells), sum(sum(c) for c in cells))
 
 
-def physics_versions(results) -> list[str]:
-    """The physics versions of every record (sorted; '' for records written before versions existed)."""
-    return sorted({r.get("physics_version", "") for per_size in results.values() for recs in per_size.values()
-                   for r in recs})
-
-
 def stage_results(out: Path, evals: dict, trials) -> dict:
     """key -> the outcome records of the lowest seeds of ``evals[key]``'s stage; ``trials(key)``: how many (an eval may
     run surplus episodes in its last batch)."""
@@ -185,17 +168,15 @@ def one_physics(res: dict, what: str) -> str:
     """The one physics version of ``res`` (key -> records); results of two never share a table (ValueError)."""
     versions = sorted({r.get("physics_version", "") for recs in res.values() for r in recs})
     if len(versions) > 1:
-        raise ValueError(f"{what} trials ran on physics versions {versions}: rerun the stages of the older ones")
+        raise ValueError(f"{what} trials ran on {len(versions)} physics versions {versions}: results of different "
+                         "physics never share a table; rerun the stages of the older ones")
     return versions[0] if versions else ""
 
 
 def require_one_physics(results) -> str:
-    """The one physics version of a table's records; results of two never share a table (ValueError)."""
-    versions = physics_versions(results)
-    if len(versions) > 1:
-        raise ValueError(f"these trials ran on {len(versions)} physics versions {versions}: results of different "
-                         "physics never share a table; rerun the stages of the older ones")
-    return versions[0] if versions else ""
+    """The one physics version of Tables I-II's records (policy label -> size -> records)."""
+    return one_physics({(label, size): recs for label, per_size in results.items() for size, recs in per_size.items()},
+                       "these")
 
 
 def cop_significance(results, sizes) -> str:
@@ -356,7 +337,9 @@ def write_report(suite_plan, stage_records: dict[str, dict], report_dir: Path) -
     if missing:
         suite_sizes = []
     trials = {s: sp.plan.scale.trials(s) for s in suite_sizes}
-    results = collect(out, suite_sizes, trials)
+    flat = stage_results(out, {(p.label, size): sp.ablation.evals[(p.key, size)] for p in POLICIES
+                               for size in suite_sizes}, lambda key: trials[key[1]])
+    results = {p.label: {size: flat[(p.label, size)] for size in suite_sizes} for p in POLICIES}
     physics = require_one_physics(results)
     trained = [s for s in suite_sizes if s in TRAIN_SIZES_ML]
     lines = [

@@ -32,7 +32,7 @@ echo "== 2/4 one taught demonstration (seed 0) replayed by lerobot-eval, seeds $
 "$BIN/lerobot-dextac-replay-policy" --syringe-ml "$SIZE" --seed 0 --out "$D/replay" > "$D/replay.log" 2>&1
 for mode in position force force_cop; do
   "$BIN/lerobot-eval" --policy.path="$D/replay" --policy.device=cpu --env.type=dextac_syringe \
-    --env.syringe_ml="$SIZE" --env.controller="$mode" --eval.n_episodes="$EVAL_EPISODES" --eval.batch_size=2 \
+    --env.syringe_ml="$SIZE" --env.controller.mode="$mode" --eval.n_episodes="$EVAL_EPISODES" --eval.batch_size=2 \
     --seed="$EVAL_SEED" --output_dir="$D/eval/replay_$mode" > "$D/eval_replay_$mode.log" 2>&1 \
     || { tail -20 "$D/eval_replay_$mode.log"; exit 1; }
   echo "   $mode done"
@@ -46,7 +46,7 @@ echo "== 3/4 learned smoke run: dextac_act, $TRAIN_STEPS steps on the $DEMO_EPIS
 CKPT="$D/train/checkpoints/last/pretrained_model"
 # Eager inference: over a few episodes the one-off torch.compile (about 35 s per process) costs more than it saves.
 "$BIN/lerobot-eval" --policy.path="$CKPT" --policy.device=cpu --policy.compile_inference=false \
-  --env.type=dextac_syringe --env.syringe_ml="$SIZE" --env.controller=force_cop \
+  --env.type=dextac_syringe --env.syringe_ml="$SIZE" --env.controller.mode=force_cop \
   --eval.n_episodes=2 --eval.batch_size=2 --seed="$EVAL_SEED" --output_dir="$D/eval/learned_smoke" \
   > "$D/eval_learned.log" 2>&1 || { tail -20 "$D/eval_learned.log"; exit 1; }
 

@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass, field, replace
 
 import gymnasium as gym
 from gymnasium.envs.registration import registry as gym_registry
@@ -27,7 +28,7 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
-from lerobot_dextac.controller.config_tactile_controller import CONTROLLER_MODES, FORCE_DIRECTIONS  # no Pinocchio
+from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig  # numpy only
 from lerobot_dextac.features import ACTION_KEYS, CAMERAS, DEFAULT_IMAGE_HW, FIXED_CAMERA, FPS, STATE_KEYS
 from lerobot_dextac.servo import ServoSettings  # stdlib only
 from lerobot_dextac.sim.marker_tracking import MarkerTrackingSettings  # light: numpy only
@@ -64,6 +65,33 @@ if GYM_ID not in gym_registry:
 
 
 
+def controller_from_old_flags(controller: TactileControllerConfig | str, cop_force_direction: str | None,
+                              estimated_stiffness: bool | None) -> TactileControllerConfig:
+    """The env's controller config, with this release's deprecated flags (``--env.controller=<mode>``,
+    ``--env.cop_force_direction``, ``--env.estimated_stiffness``) moved into it, each with a warning that
+    names its replacement. The config's own checks name a bad mode or direction and the allowed ones."""
+    def deprecated(old: str, new: str) -> None:
+        msg = f"{old} is deprecated and goes in the next release; use {new}"
+        warnings.warn(msg, DeprecationWarning, stacklevel=3)
+        logger.warning(msg)
+
+    if isinstance(controller, str):
+        deprecated(f"--env.controller={controller}", f"--env.controller.mode={controller}")
+        controller = TactileControllerConfig(mode=controller)
+    elif not isinstance(controller, TactileControllerConfig):
+        raise TypeError(f"env controller must be a TactileControllerConfig or a mode name, got {controller!r}")
+    if cop_force_direction is not None:
+        deprecated(f"--env.cop_force_direction={cop_force_direction}",
+                   f"--env.controller.cop_force_direction={cop_force_direction}")
+        controller = replace(controller, cop_force_direction=cop_force_direction)
+    if estimated_stiffness is not None:
+        new = "--env.controller.finger_kp_scale=null" if not estimated_stiffness else "the default controller"
+        deprecated(f"--env.estimated_stiffness={str(estimated_stiffness).lower()}", new)
+        if not estimated_stiffness:
+            controller = replace(controller, finger_kp_scale=None)
+    return controller
+
+
 def resolve_outcome_dir(explicit: str | None) -> str | None:
     """Where episode outcome records go: ``--env.outcome_dir``, else $DEXTAC_OUTCOME_DIR, else
     ``<lerobot-eval output_dir>/dextac_outcomes``, else nowhere (None; info still carries the outcome)."""
@@ -86,15 +114,16 @@ class DextacSyringeEnvConfig(EnvConfig):
     fps: int = FPS  # control rate, Hz (one env step = one 30 Hz control step)
     # Syringe size(s), mL: one int, or a list (``--env.syringe_ml=[30,50]``) giving one eval task per size.
     syringe_ml: int | list[int] = 30
-    # Tactile controller mode inside step: "position" (joint targets only), "force" (eq. 9), "force_cop"
-    # (eqs. 9 + 10, the paper's DexTac).
-    controller: str = "force_cop"
-    # Direction of the eq. 9 push in force_cop mode: "sensor_z" (the fingertip axis, the paper's, as in
-    # force mode) or "contact_normal" (the gel's normal at the measured CoP).
-    cop_force_direction: str = "sensor_z"
-    # The controller's K from the estimated servo stiffness (True, as on a real hand) or the exact
-    # simulated gain (False: the ideal-K ablation).
-    estimated_stiffness: bool = True
+    # The tactile controller inside step, embedded as the robot's --robot.controller: --env.controller.mode=
+    # position (joint targets only), force (eq. 9) or force_cop (eqs. 9 + 10, the paper's DexTac), and every
+    # other TactileControllerConfig field (--env.controller.cop_gain=2, --env.controller.finger_kp_scale=null
+    # for the exact simulated servo gain). The old --env.controller=<mode> works for this release, with a
+    # deprecation warning (the str in the type is that old form).
+    controller: TactileControllerConfig | str = field(default_factory=TactileControllerConfig)
+    # Deprecated for this release, each with its warning: --env.controller.cop_force_direction=... and
+    # --env.controller.finger_kp_scale=null (for --env.estimated_stiffness=false). None: not given.
+    cop_force_direction: str | None = None
+    estimated_stiffness: bool | None = None
     # The simulated XL330s: torque ceiling = torque constant x goal current (--env.servo.goal_current_ma=...).
     servo: ServoSettings = field(default_factory=ServoSettings)
     # BioTip readout: marker noise, lost markers, latency (--env.tracking.enabled=false: ideal sensing).
@@ -138,12 +167,10 @@ class DextacSyringeEnvConfig(EnvConfig):
             raise ValueError(f"unknown syringe size(s) {bad or sizes!r} mL; allowed: {list(SIZES_ML)}")
         if len(set(sizes)) != len(sizes):
             raise ValueError(f"syringe_ml lists a size twice: {sizes!r}")
-        if self.controller not in CONTROLLER_MODES:
-            raise ValueError(f"unknown controller mode {self.controller!r}; allowed: {list(CONTROLLER_MODES)}")
+        self.controller = controller_from_old_flags(self.controller, self.cop_force_direction,
+                                                    self.estimated_stiffness)
+        self.cop_force_direction = self.estimated_stiffness = None  # taken into the controller's config
         check_choice("start", self.start, START_MODES)
-        if self.cop_force_direction not in FORCE_DIRECTIONS:
-            raise ValueError(
-                f"unknown cop_force_direction {self.cop_force_direction!r}; allowed: {list(FORCE_DIRECTIONS)}")
         self.servo.validate()
         self.tracking.validate()
         self.pose_range.validate()
@@ -197,8 +224,6 @@ class DextacSyringeEnvConfig(EnvConfig):
         return {
             "syringe_ml": int(syringe_ml),
             "controller": self.controller,
-            "cop_force_direction": self.cop_force_direction,
-            "estimated_stiffness": self.estimated_stiffness,
             "servo": self.servo,
             "tracking": self.tracking,
             "pose_range": self.pose_range,

@@ -27,7 +27,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from lerobot_dextac.envs.configs import CONTROLLER_MODES, ENV_TYPE, check_render_hw
+from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
+from lerobot_dextac.envs.configs import ENV_TYPE, check_render_hw
 from lerobot_dextac.features import (
     ACTION_KEYS,
     CAMERAS,
@@ -53,9 +54,7 @@ class DextacSyringeEnv(gym.Env):
     def __init__(
         self,
         syringe_ml: int = 30,
-        controller: str = "force_cop",
-        cop_force_direction: str = "sensor_z",
-        estimated_stiffness: bool = True,
+        controller=None,  # TactileControllerConfig, or a mode name, or None: force_cop with its defaults
         servo=None,
         tracking=None,
         pose_range=None,
@@ -77,17 +76,15 @@ class DextacSyringeEnv(gym.Env):
 
         super().__init__()
         syringe_spec(syringe_ml)  # raises on an unknown size, naming the allowed ones
-        if controller not in CONTROLLER_MODES:
-            raise ValueError(f"unknown controller mode {controller!r}; allowed: {list(CONTROLLER_MODES)}")
+        controller = _controller_config(controller)
         check_choice("start", start, START_MODES)
         if render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}")
         if int(episode_steps) < 1:
             raise ValueError(f"episode_steps must be >= 1, got {episode_steps!r}")
         self.syringe_ml = int(syringe_ml)
-        self.controller_mode = controller
-        self.cop_force_direction = cop_force_direction
-        self.estimated_stiffness = bool(estimated_stiffness)
+        self.controller_config = controller
+        self.controller_mode = controller.mode
         self.servo = servo  # ServoSettings, None = the defaults
         self.tracking = tracking  # MarkerTrackingSettings, None = the defaults
         self.pose_range = pose_range  # SyringePoseRange, None = the defaults
@@ -214,7 +211,6 @@ class DextacSyringeEnv(gym.Env):
 
     # ---------------------------------------------------------------- internals
     def _build(self, seed: int) -> None:
-        from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
         from lerobot_dextac.controller.tactile_controller import TactileController
         from lerobot_dextac.sim.world import DextacSim, SimConfig
 
@@ -239,10 +235,7 @@ class DextacSyringeEnv(gym.Env):
         if self.press_friction is not None:
             cfg.thumb_rest_friction = float(self.press_friction)
         self.sim = DextacSim(cfg)
-        ctrl = TactileControllerConfig(mode=self.controller_mode, cop_force_direction=self.cop_force_direction)
-        if not self.estimated_stiffness:
-            ctrl.finger_kp_scale = None
-        self.controller = TactileController(ctrl, servo=cfg.servo)
+        self.controller = TactileController(self.controller_config, servo=cfg.servo)
 
     def _reset_episode_stats(self) -> None:
         self._n_steps = 0
@@ -301,7 +294,7 @@ class DextacSyringeEnv(gym.Env):
             "env": ENV_TYPE,
             "syringe_ml": self.syringe_ml,
             "controller": self.controller_mode,
-            "cop_force_direction": self.cop_force_direction,
+            "cop_force_direction": self.controller_config.cop_force_direction,
             "start": self.start,
             "seed": int(self.seed_used),
             "physics_version": outcome.physics_version,
@@ -345,6 +338,16 @@ class DextacSyringeEnv(gym.Env):
             self._record_path = d / f"episodes_{os.getpid()}_{id(self):x}.jsonl"
         with open(self._record_path, "a") as fh:
             fh.write(json.dumps(record) + "\n")
+
+
+def _controller_config(controller: TactileControllerConfig | str | None) -> TactileControllerConfig:
+    """``controller``: the tactile controller's config, a mode name (its other settings the defaults), or
+    None (DexTac's force_cop). The config checks the mode and names the allowed ones."""
+    if controller is None or isinstance(controller, str):
+        return TactileControllerConfig(**({} if controller is None else {"mode": controller}))
+    if not isinstance(controller, TactileControllerConfig):
+        raise TypeError(f"controller must be a TactileControllerConfig or a mode name, got {controller!r}")
+    return controller
 
 
 def _num(v: float, digits: int = 4) -> float | None:

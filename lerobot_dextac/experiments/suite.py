@@ -358,7 +358,7 @@ def eval_stage(plan: Plan, name: str, policy: PolicyRun, train: Stage, size: int
             f"--policy.compile_inference={str(scale.compile_inference).lower()}",
             "--env.type=dextac_syringe",
             f"--env.syringe_ml={size}",
-            f"--env.controller={policy.controller}",
+            f"--env.controller.mode={policy.controller}",
             f"--env.observation_height={scale.image_hw[0]}",
             f"--env.observation_width={scale.image_hw[1]}",
             f"--env.tactile_height={scale.image_hw[0]}",

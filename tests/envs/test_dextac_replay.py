@@ -81,7 +81,7 @@ def test_lerobot_eval_cli_with_replay_policy_then_report(checkpoint, tmp_path):
     out = tmp_path / "eval"
     env = {**os.environ, "MUJOCO_GL": "egl"}
     cmd = [str(Path(sys.executable).with_name("lerobot-eval")), f"--policy.path={checkpoint}",
-           "--env.type=dextac_syringe", "--env.syringe_ml=30", "--env.controller=force_cop",
+           "--env.type=dextac_syringe", "--env.syringe_ml=30", "--env.controller.mode=force_cop",
            "--eval.n_episodes=2", "--eval.batch_size=2", "--policy.device=cpu", f"--output_dir={out}",
            f"--env.observation_height={HW[0]}", f"--env.observation_width={HW[1]}",
            f"--env.tactile_height={HW[0]}", f"--env.tactile_width={HW[1]}"]

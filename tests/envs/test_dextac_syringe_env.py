@@ -14,7 +14,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.envs.utils import env_to_policy_features, preprocess_observation
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from lerobot_dextac.envs.configs import CONTROLLER_MODES, GYM_ID, SIZES_ML, START_MODES, DextacSyringeEnvConfig
+from lerobot_dextac.envs.configs import GYM_ID, SIZES_ML, START_MODES, DextacSyringeEnvConfig
 from lerobot_dextac.features import ACTION_KEYS, CAMERAS, FINGERS, STATE_KEYS
 
 
@@ -46,11 +46,10 @@ def test_config_import_is_cheap():
 
 
 def test_light_constants_match_the_modules_they_mirror():
-    from lerobot_dextac.controller.tactile_controller import CONTROLLER_MODES as ctrl_modes
     from lerobot_dextac.sim.syringe import SIZES_ML as sizes
     from lerobot_dextac.sim.world import START_MODES as starts
 
-    assert CONTROLLER_MODES == ctrl_modes and START_MODES == starts and SIZES_ML == sizes
+    assert START_MODES == starts and SIZES_ML == sizes
 
 
 def test_policy_features_equal_the_dataset_contract():
@@ -77,7 +76,7 @@ def test_policy_features_equal_the_dataset_contract():
     [
         (
             {"controller": "impedance"},
-            r"unknown controller mode 'impedance'; allowed: \['position', 'force', 'force_cop'\]",
+            r"unknown tactile controller mode 'impedance'; allowed: position, force, force_cop",
         ),
         ({"syringe_ml": 45}, r"unknown syringe size\(s\) \[45\] mL; allowed: \[20, 30, 50, 60\]"),
         ({"syringe_ml": [30, 30]}, "lists a size twice"),
@@ -280,14 +279,55 @@ def test_step_before_reset(make_env):
 
 
 def test_config_rejects_an_unknown_push_direction():
+    from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
+
     with pytest.raises(ValueError, match="unknown cop_force_direction 'sideways'.*sensor_z"):
-        _small_cfg(cop_force_direction="sideways")
+        _small_cfg(controller=TactileControllerConfig(cop_force_direction="sideways"))
+    with pytest.raises(ValueError, match="unknown cop_force_direction 'sideways'.*sensor_z"):
+        _small_cfg(cop_force_direction="sideways")  # the deprecated flag is checked the same way
+
+
+def test_the_controller_is_embedded_as_on_the_robot_and_reaches_the_env():
+    import draccus
+
+    from lerobot_dextac.envs.dextac_syringe_env import DextacSyringeEnv
+
+    args = ["--controller.mode=force", "--controller.cop_gain=2", "--controller.cop_force_direction=contact_normal"]
+    cfg = draccus.parse(DextacSyringeEnvConfig, args=args)
+    assert (cfg.controller.mode, cfg.controller.cop_gain, cfg.controller.cop_force_direction) == (
+        "force", 2.0, "contact_normal")
+    env = DextacSyringeEnv(**{**cfg.env_kwargs(30), "fixed_camera_hw": (16, 16), "tactile_hw": (16, 16)})
+    try:
+        env.reset(seed=1000)
+        assert env.controller.config is cfg.controller and env.controller_mode == "force"
+    finally:
+        env.close()
+    exact = draccus.parse(DextacSyringeEnvConfig, args=["--controller.finger_kp_scale=null"])
+    assert exact.controller.finger_kp_scale is None and cfg.controller.finger_kp_scale is not None
+
+
+@pytest.mark.parametrize(
+    "old,new",
+    [
+        (["--controller=force"], ["--controller.mode=force"]),
+        (["--controller=position", "--cop_force_direction=contact_normal"],
+         ["--controller.mode=position", "--controller.cop_force_direction=contact_normal"]),
+        (["--estimated_stiffness=false"], ["--controller.finger_kp_scale=null"]),
+    ],
+)
+def test_the_old_controller_flags_still_work_with_a_deprecation_warning(old, new, caplog):
+    import draccus
+
+    with pytest.warns(DeprecationWarning, match="deprecated and goes in the next release; use --env.controller"):
+        got = draccus.parse(DextacSyringeEnvConfig, args=old)
+    assert "deprecated" in caplog.text  # logged too: Python hides DeprecationWarning outside __main__
+    assert got == draccus.parse(DextacSyringeEnvConfig, args=new)
 
 
 def test_env_rejects_unknown_mode_directly():
     from lerobot_dextac.envs.dextac_syringe_env import DextacSyringeEnv
 
-    with pytest.raises(ValueError, match="unknown controller mode 'pid'"):
+    with pytest.raises(ValueError, match="unknown tactile controller mode 'pid'"):
         DextacSyringeEnv(controller="pid")
 
 

@@ -100,7 +100,7 @@ def _eval(checkpoint: Path, out: Path, mode: str, first_seed: int, n_episodes: i
     from lerobot.scripts import lerobot_eval
 
     argv = ["lerobot-eval", f"--policy.path={checkpoint}", "--policy.device=cpu", "--env.type=dextac_syringe",
-            "--env.syringe_ml=30", f"--env.controller={mode}", f"--env.episode_length_s={EPISODE_S}",
+            "--env.syringe_ml=30", f"--env.controller.mode={mode}", f"--env.episode_length_s={EPISODE_S}",
             f"--env.observation_height={IMAGE_HW[0]}", f"--env.observation_width={IMAGE_HW[1]}",
             f"--env.tactile_height={IMAGE_HW[0]}", f"--env.tactile_width={IMAGE_HW[1]}",
             f"--eval.n_episodes={n_episodes}", f"--eval.batch_size={batch_size}", f"--seed={first_seed}",

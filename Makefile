@@ -34,16 +34,16 @@ demo: install
 	DEMO_DIR=$(DEMO_DIR) PY=$(PY) bash examples/demo.sh
 
 check: install
-	$(VENV)/bin/lerobot-dextac-check --first-seed 1000 --seeds 20
+	$(VENV)/bin/lerobot-dextac-check --first_seed=1000 --seeds=20
 
 # Every suite: the paper's Tables I-III and Figs. 5-8 from learned policies, and the robustness curves
 # (resumable: rerun to continue; about 11 h at paper scale on 2 CPU cores, docs/experiments.md). SCALE=smoke|small|paper
 SCALE ?= paper
 experiments: install
-	$(VENV)/bin/lerobot-dextac-experiments --suite all --scale $(SCALE) --out outputs/exp_$(SCALE)
+	$(VENV)/bin/lerobot-dextac-experiments --suite=all --scale=$(SCALE) --out=outputs/exp_$(SCALE)
 
 bench: install
-	$(VENV)/bin/lerobot-dextac-bench --json outputs/bench.json
+	$(VENV)/bin/lerobot-dextac-bench --json=outputs/bench.json
 
 clean:
 	rm -rf $(VENV) outputs

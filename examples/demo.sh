@@ -29,7 +29,7 @@ tail -1 "$D/demos.log"
 
 LAST=$((EVAL_SEED + EVAL_EPISODES - 1))
 echo "== 2/4 one taught demonstration (seed 0) replayed by lerobot-eval, seeds $EVAL_SEED-$LAST, per controller mode =="
-"$BIN/lerobot-dextac-replay-policy" --syringe-ml "$SIZE" --seed 0 --out "$D/replay" > "$D/replay.log" 2>&1
+"$BIN/lerobot-dextac-replay-policy" --syringe_ml="$SIZE" --seed=0 --out="$D/replay" > "$D/replay.log" 2>&1
 for mode in position force force_cop; do
   "$BIN/lerobot-eval" --policy.path="$D/replay" --policy.device=cpu --env.type=dextac_syringe \
     --env.syringe_ml="$SIZE" --env.controller.mode="$mode" --eval.n_episodes="$EVAL_EPISODES" --eval.batch_size=2 \
@@ -52,12 +52,12 @@ CKPT="$D/train/checkpoints/last/pretrained_model"
 
 echo "== 4/4 outcome tables (F/P/S per syringe size; logs in $D/*.log) =="
 echo "-- the tactile ablation, one demonstration replayed on held-out seeds (w/o Tactile / w/o CoP / DexTac) --"
-"$BIN/lerobot-dextac-report" "$D/eval/replay_position" "$D/eval/replay_force" "$D/eval/replay_force_cop" \
-  --labels "position (w/o Tactile)" "force (w/o CoP)" "force_cop (DexTac)" --reasons
+"$BIN/lerobot-dextac-report" --eval_dirs="[$D/eval/replay_position,$D/eval/replay_force,$D/eval/replay_force_cop]" \
+  --labels="[position (w/o Tactile),force (w/o CoP),force_cop (DexTac)]" --reasons=true
 echo
 echo "-- learned smoke run ($DEMO_EPISODES demonstrations, $TRAIN_STEPS steps: a pipeline check, not a result) --"
-"$BIN/lerobot-dextac-report" "$D/eval/learned_smoke" --labels "dextac_act smoke (force_cop)"
+"$BIN/lerobot-dextac-report" --eval_dirs="[$D/eval/learned_smoke]" --labels="[dextac_act smoke (force_cop)]"
 echo
 echo "Learned policies at the paper's scale (90 demonstrations, 2k steps, 20 trials per cell): docs/results/report.md."
-echo "Tables I-II take about 2 h on 2 CPU cores (lerobot-dextac-experiments --suite ablation_zero_shot --scale paper), every"
+echo "Tables I-II take about 2 h on 2 CPU cores (lerobot-dextac-experiments --suite=ablation_zero_shot --scale=paper), every"
 echo "suite about 11 h (make experiments); both resume where they stopped (docs/experiments.md)."

@@ -9,7 +9,7 @@ Instead the robot appends, for every ``get_observation()``, one fixed-size row t
 - ``markers_mm``: (3, 415, 3) float32, sensor frame, NaN where a marker is lost (the dataset's validity
   mask is derived from the NaNs when the clouds are added).
 
-``lerobot-dextac-add-markers ROOT`` later finds each recorded episode in the logs (its frames are
+``lerobot-dextac-add-markers --root=ROOT`` later finds each recorded episode in the logs (its frames are
 consecutive observations, so a run of rows whose ``state`` equals the episode's ``observation.state``
 exactly) and adds the clouds to the dataset with LeRobot's ``add_features``. A session is
 ``<stamp>-<pid>.markers`` (rows, appended and flushed each frame, so a killed process keeps everything it

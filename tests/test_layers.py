@@ -12,7 +12,8 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "lerobot_dextac"
 FLOORS: list[set[str]] = [
-    {"features", "hand_state", "marker_log", "servo", "seed_ranges", "extras", "task_settings"},  # shared types
+    # shared types and helpers
+    {"features", "hand_state", "marker_log", "servo", "seed_ranges", "extras", "task_settings", "cli_args"},
     {"tactile"},  # the BioTip equations, sim and real alike
     {"sim"},  # the MuJoCo hand, sensors and syringes
     {"controller"},  # the tactile controller: action -> joint targets

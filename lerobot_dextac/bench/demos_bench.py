@@ -1,4 +1,4 @@
-"""``lerobot-dextac-bench --demos``: how fast ``lerobot-dextac-demos`` records, against its baselines.
+"""``lerobot-dextac-bench --demos=true``: how fast ``lerobot-dextac-demos`` records, against its baselines.
 
 The same demonstrations (30 mL, open start, deterministic per seed) are recorded in one process with
 each storage (PNG in parquet, and the default: AV1 GOP 10 encoded while the simulation runs), once
@@ -16,24 +16,35 @@ not better scheduling.
 
 from __future__ import annotations
 
-import argparse
 import os
 import resource
 import shutil
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
+
+from lerobot_dextac.bench import check_at_least
 
 TARGET_REAL_TIME_FACTOR = 5.0
 MAX_FRAMES = 15 * 30  # lerobot-dextac-demos' default cap (--dataset.episode_time_s=15 at 30 Hz)
 
 
-def add_demos_bench_arguments(parser: argparse.ArgumentParser) -> None:
-    g = parser.add_argument_group("--demos (lerobot-dextac-demos real-time factor)")
-    g.add_argument("--demos", action="store_true", help="demonstrations per wall second, per storage")
-    g.add_argument("--demos-episodes", type=int, default=3, help="demonstrations per setting")
-    g.add_argument("--demos-first-seed", type=int, default=1000, help="seed of the first (figures: >= 1000)")
-    g.add_argument("--demos-max-frames", type=int, default=MAX_FRAMES, help="cap per demonstration (quick checks)")
+@dataclass
+class DemosBenchOptions:
+    """What ``--demos=true`` records per setting (``--demos_options.*``)."""
+
+    # Demonstrations recorded per setting (30 mL, open start; deterministic per seed: the same frames in each).
+    num_episodes: int = 3
+    # Seed of the first demonstration (figures: >= 1000).
+    first_seed: int = 1000
+    # Cap on frames per demonstration, at 30 Hz (default: lerobot-dextac-demos' 15 s; smaller for quick checks).
+    max_frames: int = MAX_FRAMES
+
+    def __post_init__(self) -> None:
+        check_at_least("demos_options.num_episodes", self.num_episodes, 1)
+        check_at_least("demos_options.first_seed", self.first_seed, 0)
+        check_at_least("demos_options.max_frames", self.max_frames, 1)
 
 
 def _simulation_only(episodes: int, seed: int, image_hw, max_frames: int) -> int:
@@ -61,11 +72,11 @@ def _cpu_s() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def run_demos_bench(args) -> dict:
+def run_demos_bench(options: DemosBenchOptions) -> dict:
     from lerobot_dextac.features import DEFAULT_IMAGE_HW, FPS
     from lerobot_dextac.recording.demos import DemosDatasetConfig, DemosVideoEncoderConfig, record_size
 
-    n, seed = args.demos_episodes, args.demos_first_seed
+    n, seed = options.num_episodes, options.first_seed
     out: dict = {"demos.setup": f"{n} demonstrations per setting, 30 mL, seeds {seed}-{seed + n - 1}, "
                  f"{DEFAULT_IMAGE_HW[0]}x{DEFAULT_IMAGE_HW[1]}, one process",
                  "demos.load_avg_1min_before": round(os.getloadavg()[0], 2)}
@@ -81,13 +92,13 @@ def run_demos_bench(args) -> dict:
     frames = {}
     try:
         t0, c0 = time.perf_counter(), _cpu_s()
-        frames["simulation_only"] = _simulation_only(n, seed, DEFAULT_IMAGE_HW, args.demos_max_frames)
+        frames["simulation_only"] = _simulation_only(n, seed, DEFAULT_IMAGE_HW, options.max_frames)
         out["demos.simulation_only.wall_s"] = time.perf_counter() - t0
         out["demos.simulation_only.cpu_s"] = _cpu_s() - c0
         for name, (record, kwargs) in settings.items():
             t0, c0 = time.perf_counter(), _cpu_s()
             summary = record(30, n, tmp / name, f"local/bench_{name}", seed=seed, image_hw=DEFAULT_IMAGE_HW,
-                             max_frames=args.demos_max_frames, **kwargs)
+                             max_frames=options.max_frames, **kwargs)
             out[f"demos.{name}.wall_s"] = time.perf_counter() - t0
             out[f"demos.{name}.cpu_s"] = _cpu_s() - c0
             frames[name] = summary["frames"]

@@ -1,4 +1,4 @@
-"""``lerobot-dextac-bench --policy``: dextac_act vs stock LeRobot ``act`` on this CPU, side by side.
+"""``lerobot-dextac-bench --policy=true``: dextac_act vs stock LeRobot ``act`` on this CPU, side by side.
 
 Both policies get the same 7 cameras, image size, batch size, chunk and model width (ACT's other
 defaults: 4 encoder layers, 1 decoder layer, VAE with 4 layers, feed-forward 3200) and random
@@ -15,45 +15,62 @@ targets fit under it.
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import time
+from dataclasses import dataclass
+
+from lerobot_dextac.bench import check_at_least
+from lerobot_dextac.features import DEFAULT_IMAGE_HW
 
 TARGET_TRAIN_SPEEDUP = 3.0  # issue 15: the model step >= 3x stock ACT
 TARGET_CHUNK_MS = 20.0  # issue 15: chunk prediction <= 20 ms median at batch 1
 
 
-def add_policy_bench_arguments(parser: argparse.ArgumentParser) -> None:
-    g = parser.add_argument_group("--policy (dextac_act vs stock act)")
-    g.add_argument("--policy-batch-size", type=int, default=8, help="training batch size")
-    g.add_argument("--policy-image-hw", type=int, nargs=2, default=None, metavar=("H", "W"),
-                   help="image size in pixels (default: the contract's 96 128)")
-    g.add_argument("--policy-dim-model", type=int, default=256, help="transformer width of both")
-    g.add_argument("--policy-chunk-size", type=int, default=100)
-    g.add_argument("--policy-train-steps", type=int, default=3, help="timed training steps per round")
-    g.add_argument("--policy-infer-iters", type=int, default=10, help="timed chunk predictions per round")
-    g.add_argument("--policy-rounds", type=int, default=2, help="alternating rounds (after one warm-up)")
+@dataclass
+class PolicyBenchOptions:
+    """How ``--policy=true`` builds and times both policies (``--policy_options.*``); both get the same values."""
+
+    # Training batch size, samples per step.
+    batch_size: int = 8
+    # (height, width) of every camera image in px, e.g. '[48,64]'; the default is the contract's.
+    image_hw: tuple[int, int] = DEFAULT_IMAGE_HW
+    # Transformer width (ACT's dim_model); a smaller one for quick checks.
+    dim_model: int = 256
+    # Actions per predicted chunk (ACT's chunk_size, also its n_action_steps).
+    chunk_size: int = 100
+    # Timed training steps per round, per policy.
+    train_steps: int = 3
+    # Timed chunk predictions (batch 1) per round, per policy.
+    infer_iters: int = 10
+    # Rounds of the policies taking turns, after one warm-up step each (more rounds, steadier medians).
+    rounds: int = 2
+
+    def __post_init__(self) -> None:
+        for name in ("batch_size", "dim_model", "chunk_size", "train_steps", "infer_iters", "rounds"):
+            check_at_least(f"policy_options.{name}", getattr(self, name), 1)
+        if len(self.image_hw) != 2 or min(self.image_hw) < 1:
+            raise ValueError(f"--policy_options.image_hw must be [height,width] in px, both >= 1, got "
+                             f"{list(self.image_hw)}")
 
 
-def _policies(args):
+def _policies(options: PolicyBenchOptions):
     import torch
     from lerobot.configs import FeatureType, PolicyFeature
     from lerobot.policies.act.configuration_act import ACTConfig
     from lerobot.policies.act.modeling_act import ACTPolicy
 
-    from lerobot_dextac.features import DEFAULT_IMAGE_HW
     from lerobot_dextac.policies.dextac_act.configuration_dextac_act import DextacActConfig, contract_features
     from lerobot_dextac.policies.dextac_act.modeling_dextac_act import DextacActPolicy
 
-    hw = tuple(args.policy_image_hw or DEFAULT_IMAGE_HW)
+    hw = tuple(options.image_hw)
     inputs, outputs = contract_features(hw)
     common = dict(
         input_features=inputs,
         output_features=outputs,
-        dim_model=args.policy_dim_model,
-        chunk_size=args.policy_chunk_size,
-        n_action_steps=args.policy_chunk_size,
+        dim_model=options.dim_model,
+        chunk_size=options.chunk_size,
+        n_action_steps=options.chunk_size,
         pretrained_backbone_weights=None,
         device="cpu",
     )
@@ -77,13 +94,13 @@ def _batch(inputs, batch_size, chunk, with_action):
     return batch
 
 
-def run_policy_bench(args) -> dict:
+def run_policy_bench(options: PolicyBenchOptions) -> dict:
     """Returns flat ``policy.*`` numbers: per-policy training samples/s and ms per chunk, the two
     ratios against stock ACT, and the deviation of dextac_act's fast inference from float32."""
     import torch
 
-    policies, inputs, hw, n_cam = _policies(args)
-    bs, chunk = args.policy_batch_size, args.policy_chunk_size
+    policies, inputs, hw, n_cam = _policies(options)
+    bs, chunk = options.batch_size, options.chunk_size
     train_batch = _batch(inputs, bs, chunk, with_action=True)
     obs = _batch(inputs, 1, chunk, with_action=False)
     optimizers = {n: torch.optim.Adam(p.parameters(), lr=1e-4) for n, p in policies.items()}
@@ -120,10 +137,10 @@ def run_policy_bench(args) -> dict:
         train_step(name)
     warmup_s = {name: infer(name)[0] for name in infer_names}  # dextac_act's includes its compile
     # Step by step alternation: bursts of load from other jobs then hit all policies alike.
-    for _ in range(args.policy_rounds * args.policy_train_steps):
+    for _ in range(options.rounds * options.train_steps):
         for name in policies:
             train_s[name].append(train_step(name))
-    for _ in range(args.policy_rounds * args.policy_infer_iters):
+    for _ in range(options.rounds * options.infer_iters):
         for name in infer_names:
             infer_s[name].append(infer(name))
     load_after = os.getloadavg()[0]
@@ -141,7 +158,7 @@ def run_policy_bench(args) -> dict:
     dextac.config.compile_inference = True
 
     res: dict = {
-        "policy.setup": f"{n_cam} cameras {hw[0]}x{hw[1]}, batch {bs}, dim_model {args.policy_dim_model}, "
+        "policy.setup": f"{n_cam} cameras {hw[0]}x{hw[1]}, batch {bs}, dim_model {options.dim_model}, "
         f"chunk {chunk}, torch threads {torch.get_num_threads()}",
     }
     for name in policies:

@@ -4,8 +4,22 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import dataclass
 
 import numpy as np
+
+from lerobot_dextac.bench import check_at_least
+
+
+@dataclass
+class SimBenchOptions:
+    """How ``--sim=true`` times the simulation (``--sim_options.*``)."""
+
+    # Control steps (30 Hz) of a teaching episode timed per image size; more steps, steadier medians.
+    steps: int = 150
+
+    def __post_init__(self) -> None:
+        check_at_least("sim_options.steps", self.steps, 1)
 
 
 def _one_core() -> None:

@@ -1,4 +1,4 @@
-"""``lerobot-dextac-bench --storage``: dataset storage, PNG in parquet against LeRobot video settings.
+"""``lerobot-dextac-bench --storage=true``: dataset storage, PNG in parquet against LeRobot video settings.
 
 The same demonstrations (deterministic per seed) are recorded once with PNG images and once per video
 setting (LeRobot 0.6.1's ``convert_image_to_video_dataset`` fails on the (415, 3) marker columns: its
@@ -15,17 +15,19 @@ clouds, recorded in the same run: ``png_float32_clouds``).
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import os
 import shutil
 import statistics
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from unittest import mock
 
 import numpy as np
+
+from lerobot_dextac.bench import check_at_least
 
 # name -> RGBEncoderConfig keyword arguments. "lerobot_default" is LeRobot 0.6.1's (AV1, crf 30, GOP 2).
 SETTINGS: dict[str, dict] = {
@@ -38,14 +40,30 @@ DEMOS_DEFAULT = "av1_crf30_g10"
 MATCH_PX = 0.5
 
 
-def add_storage_bench_arguments(parser: argparse.ArgumentParser) -> None:
-    g = parser.add_argument_group("--storage (PNG vs video datasets)")
-    g.add_argument("--storage", action="store_true", help="dataset bytes, marker readability and training speed")
-    g.add_argument("--storage-demos", type=int, default=3, help="demonstrations recorded (30 mL, open start)")
-    g.add_argument("--storage-first-seed", type=int, default=1000, help="seed of the first (figures: >= 1000)")
-    g.add_argument("--storage-settings", nargs="+", default=list(SETTINGS), choices=list(SETTINGS))
-    g.add_argument("--storage-train-steps", type=int, default=10, help="lerobot-train steps per setting (0: skip)")
-    g.add_argument("--storage-keep", default=None, help="keep the datasets in this folder")
+@dataclass
+class StorageBenchOptions:
+    """What ``--storage=true`` records and compares with PNG (``--storage_options.*``)."""
+
+    # Demonstrations recorded per storage (30 mL, open start; deterministic per seed: the same frames in each).
+    num_episodes: int = 3
+    # Seed of the first demonstration (figures: >= 1000).
+    first_seed: int = 1000
+    # Video settings compared with PNG, e.g. '[lerobot_default,av1_crf30_g10]'; of lerobot_default (LeRobot's
+    # AV1 crf 30 GOP 2), av1_crf30_g10 (lerobot-dextac-demos' default), av1_crf38_g10, h264_crf20_g10.
+    settings: list[str] = field(default_factory=lambda: list(SETTINGS))
+    # lerobot-train steps of dextac_act per storage, for training samples/s (0: skip training).
+    train_steps: int = 10
+    # Keep the recorded datasets in this folder, and reuse the ones already there (default: a temporary folder).
+    keep_dir: Path | None = None
+
+    def __post_init__(self) -> None:
+        check_at_least("storage_options.num_episodes", self.num_episodes, 1)
+        check_at_least("storage_options.first_seed", self.first_seed, 0)
+        check_at_least("storage_options.train_steps", self.train_steps, 0)
+        bad = [s for s in self.settings if s not in SETTINGS]
+        if bad or not self.settings:
+            raise ValueError(f"unknown storage setting(s) {bad or self.settings} in --storage_options.settings; "
+                             f"allowed: {list(SETTINGS)}")
 
 
 def _bytes(root: Path) -> dict[str, int]:
@@ -125,25 +143,25 @@ def _sample_ms(ds, rows: list[int]) -> float:
     return 1000.0 * statistics.median(t)
 
 
-def run_storage_bench(args) -> dict:
+def run_storage_bench(options: StorageBenchOptions) -> dict:
     from lerobot.configs.video import RGBEncoderConfig
     from lerobot.datasets import LeRobotDataset
 
-    from lerobot_dextac.bench.cli_bench import _train_once
+    from lerobot_dextac.bench.cli_bench import TrainE2EBenchOptions, _train_once
     from lerobot_dextac.recording.demos import record_size
 
-    keep = Path(args.storage_keep) if args.storage_keep else None
+    keep = Path(options.keep_dir) if options.keep_dir else None
     tmp = Path(tempfile.mkdtemp(prefix="dextac_storage_"))
     base = keep or tmp
     out: dict = {
-        "storage.setup": f"{args.storage_demos} demos, 30 mL, open start, seeds {args.storage_first_seed}+, "
+        "storage.setup": f"{options.num_episodes} demos, 30 mL, open start, seeds {options.first_seed}+, "
         "96x128 images, 7 cameras"
     }
     try:
         png_root = base / "png"
         if not png_root.exists():
             t0 = time.perf_counter()
-            record_size(30, args.storage_demos, png_root, "local/png", seed=args.storage_first_seed, use_videos=False)
+            record_size(30, options.num_episodes, png_root, "local/png", seed=options.first_seed, use_videos=False)
             out["storage.png.record_s"] = time.perf_counter() - t0
         png = LeRobotDataset("local/png", root=png_root)
         n_demos = png.meta.total_episodes
@@ -160,10 +178,10 @@ def run_storage_bench(args) -> dict:
             with _float32_cloud_layout():
                 record_size(
                     30,
-                    args.storage_demos,
+                    options.num_episodes,
                     old_root,
                     "local/png_float32_clouds",
-                    seed=args.storage_first_seed,
+                    seed=options.first_seed,
                     use_videos=False,
                 )
         old_bytes = _bytes(old_root)
@@ -171,16 +189,16 @@ def run_storage_bench(args) -> dict:
             out[f"storage.png_float32_clouds.bytes_per_demo.{k}"] = v / n_demos
         out["storage.png.size_vs_png_float32_clouds"] = png_bytes["total"] / old_bytes["total"]
         roots = {"png": png_root}
-        for name in args.storage_settings:
+        for name in options.settings:
             root = base / name
             if not root.exists():  # demonstrations are deterministic per seed: the same frames as png
                 t0 = time.perf_counter()
                 record_size(
                     30,
-                    args.storage_demos,
+                    options.num_episodes,
                     root,
                     f"local/{name}",
-                    seed=args.storage_first_seed,
+                    seed=options.first_seed,
                     use_videos=True,
                     rgb_encoder=RGBEncoderConfig(**SETTINGS[name]),
                 )
@@ -195,25 +213,18 @@ def run_storage_bench(args) -> dict:
                 out[f"storage.{name}.{k}"] = v
             out[f"storage.{name}.sample_ms"] = _sample_ms(vid, rows)
             roots[name] = root
-        if args.storage_train_steps:
+        if options.train_steps:
+
+            def train_options(repo_id: str) -> TrainE2EBenchOptions:
+                return TrainE2EBenchOptions(repo_id=repo_id, steps=options.train_steps, batch_size=8, num_workers=[0])
+
             for name, root in roots.items():
-                ns = argparse.Namespace(
-                    train_repo_id=f"local/{name}",
-                    train_e2e=str(root),
-                    train_batch_size=8,
-                    train_steps=args.storage_train_steps,
-                )
-                r = _train_once("dextac_act", ns, 0, tmp / f"train_{name}")
+                r = _train_once("dextac_act", root, train_options(f"local/{name}"), 0, tmp / f"train_{name}")
                 out[f"storage.{name}.train_samples_per_s"] = r["samples_per_s"]
                 out[f"storage.{name}.train_data_s"] = r["data_s"]
             # LeRobot's own reader on the demos' default storage: what the column-first queries save.
-            ns = argparse.Namespace(
-                train_repo_id="local/stock",
-                train_e2e=str(roots.get(DEMOS_DEFAULT, root)),
-                train_batch_size=8,
-                train_steps=args.storage_train_steps,
-            )
-            r = _train_once("dextac_act", ns, 0, tmp / "train_stock", ("--policy.fast_chunk_queries=false",))
+            r = _train_once("dextac_act", roots.get(DEMOS_DEFAULT, root), train_options("local/stock"), 0,
+                            tmp / "train_stock", ("--policy.fast_chunk_queries=false",))
             out["storage.stock_reader.train_samples_per_s"] = r["samples_per_s"]
             out["storage.stock_reader.train_data_s"] = r["data_s"]
             for name in [*roots, "stock_reader"]:

@@ -12,7 +12,7 @@ import numpy as np
 CONTROLLER_MODES: tuple[str, ...] = ("position", "force", "force_cop")
 FORCE_DIRECTIONS: tuple[str, ...] = ("sensor_z", "contact_normal")
 # Joint-stiffness scale per finger (thumb, index, middle) against the MJCF's servo gain, estimated from
-# position-controlled pushes (median of 40 runs: `lerobot-dextac-estimate-stiffness --seeds 10`, all
+# position-controlled pushes (median of 40 runs: `lerobot-dextac-estimate-stiffness --seeds=10`, all
 # sizes, tuning seeds 0-9, on the physics with the validated contact settings). The fit sees only the
 # BioTip's normal force, so it is off the simulated servos' true 1.0 (thumb above, index and middle below):
 # the controller works with an estimated K, as on the real hand.
@@ -39,7 +39,7 @@ class TactileControllerConfig:
     # Per finger (thumb, index, middle), the estimated joint stiffness against the one above (see
     # lerobot_dextac.controller.stiffness_estimate); None = the model's gain as it is (exact in the sim).
     finger_kp_scale: tuple[float, float, float] | None = ESTIMATED_FINGER_KP_SCALE
-    # One more factor on top, for sensitivity runs (lerobot-dextac-check --sweep controller_k_scale=...).
+    # One more factor on top, for sensitivity runs (lerobot-dextac-check --sweep=controller_k_scale=...).
     joint_kp_scale: float = 1.0
     # CoP gain g: P = −g·I in the sensor x, y axes; metres of fingertip motion per metre of CoP error.
     cop_gain: float = 3.0

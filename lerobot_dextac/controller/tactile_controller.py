@@ -20,7 +20,7 @@ normal force F_d, desired centre of pressure C_d) and the BioTip readings (F_t, 
    contact from C_t to C_d needs d = −(C_d − C_t): P = −cop_gain·I (cop_gain > 0). The correction is
    proportional and stateless (eq. 10 is), so it needs a gain well above 1 to hold a finger that is
    being shoved off-centre: the default 3 (with a 15 mm cap) held the thumb on the syringe's domed
-   thumb rest in all 80 runs of ``lerobot-dextac-check --seeds 20``; with 0.5 or 1 the thumb still slid
+   thumb rest in all 80 runs of ``lerobot-dextac-check --seeds=20``; with 0.5 or 1 the thumb still slid
    off in 2 of 4 trial runs (30 mL, 5 mm offset).
 4. per-finger damped-least-squares IK from q_d to x_r, then the joint limits.
 

@@ -397,15 +397,32 @@ def _image_failures(rep: IntegrityReport, ds, ep: int, state: np.ndarray, rows: 
     return failures
 
 
+PROG = "python -m lerobot_dextac.datasets.integrity"
+
+
+@dataclass
+class IntegrityConfig:
+    """Integrity checks of a DexTac dataset: frame counts, timestamps, videos, force/CoP against the clouds."""
+
+    # Root of the dataset to check (the folder holding meta/ and data/).
+    root: str
+    # Repo id to open the dataset with (LeRobot's --repo_id; a local dataset needs no real one).
+    repo_id: str = "local/dextac"
+
+    def __post_init__(self) -> None:
+        if not self.root:
+            raise ValueError(f"--root must name the dataset folder, got {self.root!r}")
+        if not self.repo_id:
+            raise ValueError(f"--repo_id must not be empty, got {self.repo_id!r}")
+
+
 def main(argv: list[str] | None = None) -> int:
-    import argparse
     import json
 
-    p = argparse.ArgumentParser(description="Integrity checks of a DexTac dataset")
-    p.add_argument("--root", required=True)
-    p.add_argument("--repo-id", default="local/dextac")
-    args = p.parse_args(argv)
-    rep = check_dataset(args.root, args.repo_id)
+    from lerobot_dextac.cli_args import parse_cli
+
+    cfg = parse_cli(IntegrityConfig, argv, PROG)
+    rep = check_dataset(cfg.root, cfg.repo_id)
     print(json.dumps({k: v for k, v in rep.__dict__.items()}, indent=1))
     return 0 if rep.ok else 1
 

@@ -1,4 +1,4 @@
-"""``--suite data_efficiency``: DexTac against the number of demonstrations (the paper's Fig. 8).
+"""``--suite=data_efficiency``: DexTac against the number of demonstrations (the paper's Fig. 8).
 
 The paper records 50 demonstrations per size and trains on nested subsets of 10, 20, 30, 40 and 50 per size
 ("increasing performance with increasing data amounts, but reach[es] a plateau at 30 demonstrations"). Here the

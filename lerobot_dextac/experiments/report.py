@@ -330,7 +330,7 @@ def write_report(suite_plan, stage_records: dict[str, dict], report_dir: Path) -
     suite's section, the stages, seeds and wall times."""
     sp = suite_plan
     out, suite, scale = sp.plan.out, sp.suite, sp.plan.scale_name
-    done = set(stage_records)  # a partial run (--report-only) reports what has finished
+    done = set(stage_records)  # a partial run (--report_only=true) reports what has finished
     suite_sizes = sp.table_sizes()
     table_evals = [sp.ablation.evals[(p.key, s)].name for p in POLICIES for s in suite_sizes]
     missing = [n for n in table_evals if n not in done]

@@ -1,4 +1,4 @@
-"""``--suite robustness``: how the trained networks hold up as the task moves away from the taught one.
+"""``--suite=robustness``: how the trained networks hold up as the task moves away from the taught one.
 
 Beyond the paper. The DexTac, w/o CoP and w/o Tactile networks of the ablation suite (the same stages, reused
 by configuration hash) are evaluated with one thing changed at a time, against the nominal 30 mL task:

@@ -385,7 +385,8 @@ def eval_stage(plan: Plan, name: str, policy: PolicyRun, train: Stage, size: int
             [d / f"log_seed{s}.txt" for s, _ in ranges],
         )
         merge_eval_outputs(dirs, d / "eval")
-        st.commands.append(["lerobot-dextac-merge-eval", f"--output_dir={d / 'eval'}", *map(str, dirs)])
+        st.commands.append(["lerobot-dextac-merge-eval", f"--parts=[{','.join(map(str, dirs))}]",
+                            f"--output_dir={d / 'eval'}"])
 
     def check_eval(d: Path):
         records = read_outcomes(d)

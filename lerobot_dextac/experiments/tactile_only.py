@@ -1,4 +1,4 @@
-"""``--suite tactile_only``: DexTac with and without its RGB camera (the paper's Table III and Fig. 7c).
+"""``--suite=tactile_only``: DexTac with and without its RGB camera (the paper's Table III and Fig. 7c).
 
 - Experiment A, from the open hand: the ablation's DexTac network (reused) against ``dextac_act_no_rgb``
   trained on the same dataset (joints and the six tactile images, no fixed camera), both deployed with the

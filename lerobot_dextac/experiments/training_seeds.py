@@ -1,4 +1,4 @@
-"""``--suite training_seeds``: each network of Tables I-II trained again with a second seed.
+"""``--suite=training_seeds``: each network of Tables I-II trained again with a second seed.
 
 Same dataset, same configuration, ``lerobot-train --seed`` changed (weight initialisation, batch order,
 dropout); evaluated on the same seeds. The report gives each policy's success per training seed and the

@@ -4,7 +4,7 @@ LeRobot's ``DatasetReader._query_hf_dataset`` fetches the frames of a delta-time
 action chunk: 100 frames) with ``hf_dataset[key][indices]``. In ``datasets`` 4.x that ``Column`` lookup
 formats whole rows, so every marker cloud (and, with ``--dataset.video=false``, every PNG image) of all
 100 frames is decoded to read 100 action vectors: 0.35 s per chunk on a video dataset, 3.7 s of data
-loading per batch of 8 (5x slower training end to end, ``lerobot-dextac-bench --storage``); with PNG,
+loading per batch of 8 (5x slower training end to end, ``lerobot-dextac-bench --storage=true``); with PNG,
 0.83 s per chunk and 37 s per batch. Selecting the column first
 (``hf_dataset.select_columns([key])[indices][key]``) returns the same tensors in about 1 ms.
 

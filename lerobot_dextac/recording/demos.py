@@ -283,7 +283,7 @@ def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dic
     if any(codes):
         raise RuntimeError(
             f"a demos process failed (exit codes {codes}); its part is in {parts_dir} "
-            "(each part loads as it is or after lerobot-dextac-repair)"
+            "(each part loads as it is or after `lerobot-dextac-repair --root=PART`)"
         )
     # concatenate_data=False: LeRobot 0.6.1 packs parquet shards with pandas.concat, which fails on the
     # (415, 3) marker arrays; one parquet per source file is the same dataset.
@@ -318,7 +318,7 @@ def record_size_in_parallel(cfg: DemosConfig, size_ml: int, workers: int) -> dic
 class DemosVideoEncoderConfig(RGBEncoderConfig):
     """LeRobot's AV1 encoder settings with a keyframe every 10 frames (LeRobot's default GOP is 2): 0.13x the
     bytes of PNG (0.097x of PNG with the former float32 clouds) with the marker dots kept
-    (``lerobot-dextac-bench --storage``, docs/recording.md). A class
+    (``lerobot-dextac-bench --storage=true``, docs/recording.md). A class
     default, not a default_factory: draccus rebuilds a nested config from its class when one key is set."""
 
     g: int | None = 10

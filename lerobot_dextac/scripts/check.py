@@ -1,6 +1,6 @@
 """``lerobot-dextac-check``: the paper's tactile ablation on the simulated hand, without learning.
 
-Per syringe size and seed k (``--first-seed``, ``--seeds``), every replay runs at the syringe pose of
+Per syringe size and seed k (``--first_seed``, ``--seeds``), every replay runs at the syringe pose of
 seed k drawn from the env's own distribution (``sample_pose``, as ``lerobot-eval --seed=k`` does); the
 demonstration it replays was taught at an independent pose of that distribution (seed k + 10**6):
 
@@ -11,13 +11,12 @@ demonstration it replays was taught at an independent pose of that distribution 
 (e) as (d) with the eq. (9) push along the gel's contact normal (an option, its own row).
 
 (c)-(e) run through the Pinocchio tactile controller. Prints the F/P/S table per size and mode, and the
-mean plunger fraction. ``--sweep NAME=V1,V2,...`` repeats the whole check per value of one physical
+mean plunger fraction. ``--sweep=NAME=V1,V2,...`` repeats the whole check per value of one physical
 parameter (see ``SWEEPS``) and prints one table per value.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from collections import Counter
@@ -25,6 +24,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+
+from lerobot_dextac.scripts._args import SizeSeedArgs, parse_cli
 
 MODES = {"a": "teacher", "b": "position", "c": "force", "d": "force_cop", "e": "force_cop normal push"}
 DEMO_SEED_OFFSET = 10**6  # the demonstration of check seed k is taught at the pose of seed k + this
@@ -66,14 +67,14 @@ def parse_sweep(text: str) -> tuple[str, list[float]]:
     """``NAME=V1,V2,...`` -> (name, values); a clear error for an unknown name or a value out of range."""
     name, sep, values = text.partition("=")
     if name not in SWEEPS:
-        raise ValueError(f"unknown sweep parameter {name!r}; allowed: {', '.join(SWEEPS)}")
+        raise ValueError(f"unknown sweep parameter {name!r} in --sweep; allowed: {', '.join(SWEEPS)}")
     sweep = SWEEPS[name]
     try:
         vals = [float(v) for v in values.split(",") if v.strip()] if sep else []
     except ValueError:
-        raise ValueError(f"--sweep {name}=...: values must be numbers separated by commas, got {values!r}") from None
+        raise ValueError(f"--sweep={name}=...: values must be numbers separated by commas, got {values!r}") from None
     if not vals:
-        raise ValueError(f"--sweep {name} needs values: {name}=V1,V2,... in [{sweep.lo}, {sweep.hi}] {sweep.unit}")
+        raise ValueError(f"--sweep={name} needs values: {name}=V1,V2,... in [{sweep.lo}, {sweep.hi}] {sweep.unit}")
     bad = [
         v
         for v in vals
@@ -81,7 +82,7 @@ def parse_sweep(text: str) -> tuple[str, list[float]]:
     ]
     if bad:
         kind = "integers in" if name in INTEGER_SWEEPS else "its physical range"
-        raise ValueError(f"--sweep {name}: {bad} outside {kind} [{sweep.lo}, {sweep.hi}] {sweep.unit} ({sweep.why})")
+        raise ValueError(f"--sweep={name}: {bad} outside {kind} [{sweep.lo}, {sweep.hi}] {sweep.unit} ({sweep.why})")
     return name, vals
 
 
@@ -176,42 +177,42 @@ def run_check(sizes, seeds, sim_overrides=None, controller_overrides=None, offse
         return list(tqdm(ex.map(_job, jobs), total=len(jobs), desc="check episodes", unit="seed"))
 
 
-def main(argv: list[str] | None = None) -> int:
-    from lerobot_dextac.scripts._args import add_size_seed_workers_args, check_sizes
+@dataclass
+class CheckConfig(SizeSeedArgs):
+    """The paper's tactile ablation without learning: teacher demo (a) and its replays (b)-(e) per mode."""
 
-    p = argparse.ArgumentParser(
-        prog="lerobot-dextac-check", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    add_size_seed_workers_args(
-        p,
-        20,
-        "first seed (tune on seeds < 1000; report seeds >= 1000)",
-        "write every episode's outcome record to this file",
-    )
-    p.add_argument(
-        "--sweep",
-        type=str,
-        default=None,
-        help=f"NAME=V1,V2,...: repeat the check per value; NAME of {', '.join(SWEEPS)}",
-    )
-    p.add_argument(
-        "--ideal-sensing", action="store_true", help="BioTip readout without marker noise, lost markers or latency"
-    )
-    p.add_argument(
-        "--exact-stiffness",
-        action="store_true",
-        help="the controller's K from the simulated servo gain itself, not the estimate",
-    )
-    args = p.parse_args(argv)
-    check_sizes(p, args.sizes)
-    if not 1 <= args.seeds <= 10_000:
-        p.error(f"--seeds must be in [1, 10000], got {args.seeds}")
-    if not 0 <= args.first_seed < 2**31 - DEMO_SEED_OFFSET - args.seeds:
-        p.error(f"--first-seed must be in [0, {2**31 - DEMO_SEED_OFFSET - args.seeds}), got {args.first_seed}")
-    try:
-        sweep = parse_sweep(args.sweep) if args.sweep else None
-    except ValueError as err:
-        p.error(str(err))
+    # Number of seeds per size, 1 to 10000 (each seed: one teacher demo and four replays).
+    seeds: int = 20
+    # First seed: tune on seeds below 1000, report on seeds 1000 and up (the demo of seed k is taught at k + 10**6).
+    first_seed: int = 0
+    # Also write every episode's outcome record (every sweep value's) to this JSON file.
+    json: str | None = None
+    # NAME=V1,V2,... in NAME's unit: one table per value of a physical parameter (SWEEPS; a bad NAME lists all).
+    sweep: str | None = None
+    # Ideal BioTip readout: no marker noise, lost markers or latency (the tracking is turned off).
+    ideal_sensing: bool = False
+    # The controller's joint stiffness K from the simulated servo gain itself, not the estimated K.
+    exact_stiffness: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 1 <= self.seeds <= 10_000:
+            raise ValueError(f"--seeds must be in [1, 10000], got {self.seeds}")
+        top = 2**31 - DEMO_SEED_OFFSET - self.seeds  # the demo seeds k + 10**6 stay below 2**31
+        if not 0 <= self.first_seed < top:
+            raise ValueError(f"--first_seed must be in [0, {top}) with --seeds={self.seeds}, got {self.first_seed}")
+        if self.sweep is not None:
+            name, _ = parse_sweep(self.sweep)
+            if self.ideal_sensing and SWEEPS[name].target == "tracking":
+                raise ValueError(
+                    f"--sweep={self.sweep} varies the marker tracking that --ideal_sensing=true turns off; "
+                    "drop one of them"
+                )
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_cli(CheckConfig, argv, "lerobot-dextac-check")
+    sweep = parse_sweep(args.sweep) if args.sweep is not None else None
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     base_sim, base_ctrl = {}, {}
     if args.ideal_sensing:
@@ -220,8 +221,6 @@ def main(argv: list[str] | None = None) -> int:
         base_sim["tracking"] = MarkerTrackingSettings(enabled=False)
     if args.exact_stiffness:
         base_ctrl["finger_kp_scale"] = None
-    if args.ideal_sensing and sweep is not None and SWEEPS[sweep[0]].target == "tracking":
-        p.error(f"--sweep {sweep[0]} varies the tracking that --ideal-sensing turns off")
     settings = [(None, {}, {}, None)]
     if sweep is not None:
         name, values = sweep

@@ -10,12 +10,14 @@ seeds (below 1000) by default.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
+
+from lerobot_dextac.scripts._args import SizeSeedArgs, parse_cli
 
 
 def _one(job: tuple[int, int]) -> dict:
@@ -39,17 +41,29 @@ def estimate(sizes, seeds, workers: int = 2) -> tuple[list[dict], np.ndarray]:
     return runs, np.nanmedian(fits, axis=0)
 
 
+@dataclass
+class EstimateStiffnessConfig(SizeSeedArgs):
+    """The controller's servo stiffness per finger, fitted to position-controlled pushes on the sim hand."""
+
+    # Number of seeds per size, 1 to 1000 (each seed: one position-controlled replay of a taught demo).
+    seeds: int = 10
+    # First seed, >= 0; a calibration, so tuning seeds (below 1000) by default.
+    first_seed: int = 0
+    # Also write every fit (scale and samples used per finger) and the median to this JSON file.
+    json: str | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 1 <= self.seeds <= 1000:
+            raise ValueError(f"--seeds must be in [1, 1000], got {self.seeds}")
+        if self.first_seed < 0:
+            raise ValueError(f"--first_seed must be >= 0, got {self.first_seed}")
+
+
 def main(argv: list[str] | None = None) -> int:
     from lerobot_dextac.features import FINGERS
-    from lerobot_dextac.scripts._args import add_size_seed_workers_args, check_sizes
 
-    p = argparse.ArgumentParser(prog="lerobot-dextac-estimate-stiffness", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_size_seed_workers_args(p, 10, "first seed (a calibration: tuning seeds < 1000)", "write every fit to this file")
-    args = p.parse_args(argv)
-    check_sizes(p, args.sizes)
-    if not 1 <= args.seeds <= 1000 or args.first_seed < 0:
-        p.error(f"--seeds must be in [1, 1000] and --first-seed >= 0, got {args.seeds}, {args.first_seed}")
+    args = parse_cli(EstimateStiffnessConfig, argv, "lerobot-dextac-estimate-stiffness")
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     runs, median = estimate(args.sizes, seeds, args.workers)
     for r in runs:

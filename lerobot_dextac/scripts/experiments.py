@@ -10,45 +10,64 @@ Resumable: rerun the same command after a stop and finished stages are reused (t
 matches and their outputs check out); a stage that did not finish is redone; a stage made under another
 configuration is refused. Each stage folder keeps ``stage.json`` (command, versions, seeds, wall time).
 
-    lerobot-dextac-experiments --suite all --scale smoke --out outputs/exp_smoke
-    lerobot-dextac-experiments --suite all --scale paper --out outputs/exp_paper
+    lerobot-dextac-experiments --suite=all --scale=smoke --out=outputs/exp_smoke
+    lerobot-dextac-experiments --suite=all --scale=paper --out=outputs/exp_paper
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+
+from lerobot_dextac.scripts._args import parse_cli
+
+DEVICES = ("cpu", "cuda", "mps")
+
+
+@dataclass
+class ExperimentsConfig:
+    """The paper's experiments from learned policies, stage by stage with LeRobot's commands; resumable."""
+
+    # Run folder (created; rerun with the same folder to resume); required.
+    out: str
+    # Suite: ablation, zero_shot, ablation_zero_shot, robustness, data_efficiency, tactile_only, training_seeds or all.
+    suite: str = "all"
+    # Demo, training step and trial counts: smoke (minutes, checks the pipeline), small, or paper (the paper's).
+    scale: str = "smoke"
+    # Processes per demos and eval stage, each on a range of the seeds (same results).
+    workers: int = 1
+    # Where lerobot-train and lerobot-eval run the policies: cpu, cuda (a GPU machine) or mps.
+    device: str = "cpu"
+    # Envs per lerobot-eval batch (default: the scale's; same results, faster on many cores).
+    eval_batch_size: int | None = None
+    # Run nothing: write the report of the stages that have finished (a long run, part way).
+    report_only: bool = False
+
+    def __post_init__(self) -> None:
+        from lerobot_dextac.experiments.plan import SUITES
+        from lerobot_dextac.experiments.suite import SCALES
+
+        if self.suite not in SUITES:
+            raise ValueError(f"unknown --suite={self.suite!r}; allowed: {', '.join(SUITES)}")
+        if self.scale not in SCALES:
+            raise ValueError(f"unknown --scale={self.scale!r}; allowed: {', '.join(SCALES)}")
+        if self.device not in DEVICES:
+            raise ValueError(f"unknown --device={self.device!r}; allowed: {', '.join(DEVICES)}")
+        if self.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {self.workers}")
+        if self.eval_batch_size is not None and self.eval_batch_size < 1:
+            raise ValueError(f"--eval_batch_size must be >= 1, got {self.eval_batch_size}")
+        if not self.out:
+            raise ValueError("--out needs a run folder, got an empty path")
 
 
 def main(argv: list[str] | None = None) -> int:
-    from lerobot_dextac.experiments.plan import SUITES, plan_suite
+    from lerobot_dextac.experiments.plan import plan_suite
     from lerobot_dextac.experiments.stages import Runner, StageError, read_record
-    from lerobot_dextac.experiments.suite import SCALES
 
-    p = argparse.ArgumentParser(prog="lerobot-dextac-experiments", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--suite", choices=SUITES, default="all",
-                   help="ablation (Table I), zero_shot (Table II), ablation_zero_shot (both), robustness (perturbation "
-                        "curves), data_efficiency (Fig. 8), tactile_only (Table III), training_seeds (a second "
-                        "seed per network), or all")
-    p.add_argument("--scale", choices=list(SCALES), default="smoke",
-                   help="smoke (minutes, checks the pipeline), small, or paper (the paper's counts)")
-    p.add_argument("--out", required=True, help="run folder (created; rerun with the same folder to resume)")
-    p.add_argument("--workers", type=int, default=1,
-                   help="processes per demos and eval stage, each on a range of the seeds (same results)")
-    p.add_argument("--device", default="cpu", choices=("cpu", "cuda", "mps"),
-                   help="where lerobot-train and lerobot-eval run the policies (a GPU machine: cuda)")
-    p.add_argument("--eval-batch-size", type=int, default=None,
-                   help="envs per lerobot-eval batch (default: the scale's; same results, faster on many cores)")
-    p.add_argument("--report-only", action="store_true",
-                   help="run nothing: write the report of the stages that have finished (a long run, part way)")
-    args = p.parse_args(argv)
-    if args.workers < 1:
-        p.error(f"--workers must be >= 1, got {args.workers}")
-    if args.eval_batch_size is not None and args.eval_batch_size < 1:
-        p.error(f"--eval-batch-size must be >= 1, got {args.eval_batch_size}")
+    args = parse_cli(ExperimentsConfig, argv, "lerobot-dextac-experiments")
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     out = Path(args.out).resolve()

@@ -4,15 +4,18 @@ identity pre/post processors), loadable by ``lerobot-eval --policy.path=DIR``.
 
 Example::
 
-    lerobot-dextac-replay-policy --syringe-ml 30 --seed 0 --out outputs/replay_30ml_seed0
+    lerobot-dextac-replay-policy --syringe_ml=30 --seed=0 --out=outputs/replay_30ml_seed0
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+
+from lerobot_dextac.scripts._args import parse_cli
+from lerobot_dextac.task_settings import START_MODES, SYRINGE_SIZES_ML
 
 
 def make_replay_checkpoint(syringe_ml: int, seed: int, out: str | Path, start: str = "open", device: str = "cpu"):
@@ -40,21 +43,30 @@ def make_replay_checkpoint(syringe_ml: int, seed: int, out: str | Path, start: s
     return policy, demo.outcome
 
 
-def main(argv: list[str] | None = None) -> int:
-    from lerobot_dextac.sim.syringe import SIZES_ML
-    from lerobot_dextac.task_settings import START_MODES
+@dataclass
+class ReplayPolicyConfig:
+    """Teach one sim episode and save its actions as a dextac_replay checkpoint (lerobot-eval --policy.path)."""
 
-    p = argparse.ArgumentParser(prog="lerobot-dextac-replay-policy", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--syringe-ml", type=int, default=30, help=f"syringe size of the demo, mL, of {list(SIZES_ML)}")
-    p.add_argument("--seed", type=int, default=0, help="syringe-pose seed of the demo")
-    p.add_argument("--start", default="open", help=f"start state of the demo, of {list(START_MODES)}")
-    p.add_argument("--out", required=True, help="checkpoint folder to write")
-    args = p.parse_args(argv)
-    if args.syringe_ml not in SIZES_ML:
-        p.error(f"unknown syringe size {args.syringe_ml} mL; allowed: {list(SIZES_ML)}")
-    if args.start not in START_MODES:
-        p.error(f"unknown start {args.start!r}; allowed: {list(START_MODES)}")
+    # Checkpoint folder to write (config.json, model.safetensors, pre/post processors); required.
+    out: str
+    # Syringe size of the taught demo in mL, of 20, 30, 50, 60.
+    syringe_ml: int = 30
+    # Syringe-pose seed of the taught demo (the env's pose of lerobot-eval --seed=k).
+    seed: int = 0
+    # Start of the taught demo: open (Exp. A, hand open beside the syringe) or grasped (Exp. B, fingers in contact).
+    start: str = "open"
+
+    def __post_init__(self) -> None:
+        if self.syringe_ml not in SYRINGE_SIZES_ML:
+            raise ValueError(f"unknown syringe size --syringe_ml={self.syringe_ml}; allowed: {list(SYRINGE_SIZES_ML)}")
+        if self.start not in START_MODES:
+            raise ValueError(f"unknown --start={self.start!r}; allowed: {list(START_MODES)}")
+        if not self.out:
+            raise ValueError("--out needs a checkpoint folder, got an empty path")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_cli(ReplayPolicyConfig, argv, "lerobot-dextac-replay-policy")
     from lerobot.utils.utils import init_logging
 
     init_logging()

@@ -1,36 +1,56 @@
-"""``lerobot-dextac-repair ROOT``: make a dataset whose recording was killed loadable again.
+"""``lerobot-dextac-repair --root=ROOT``: make a dataset whose recording was killed loadable again.
 
 Keeps every completed episode (of ``lerobot-dextac-demos`` or of stock ``lerobot-record``, whose killed
 session leaves a data file without its footer and no episode metadata), moves every file it replaces
 or drops into ``ROOT/.repair/`` (nothing is deleted), rewrites the totals and stats, and reports what
 it rebuilt and dropped. Then ``lerobot-record --resume=true`` or ``lerobot-dextac-demos --resume=true``
 continues the dataset. See :mod:`lerobot_dextac.datasets.repair`.
+
+Example: lerobot-dextac-repair --root=data/demos/dextac_30ml --repo_id=local/dextac_30ml
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
+from dataclasses import dataclass
+
+from lerobot_dextac.scripts._args import parse_cli
+
+PROG = "lerobot-dextac-repair"
+
+
+@dataclass
+class RepairConfig:
+    """Make a dataset whose recording was killed loadable again, keeping every completed episode."""
+
+    # Root of the dataset to repair (the folder holding meta/ and data/).
+    root: str
+    # Repo id to open the dataset with after the repair (LeRobot's --repo_id; a local one needs no real one).
+    repo_id: str = "local/dextac"
+    # Load the repaired dataset and run the integrity check on it (false: skip, e.g. to save time).
+    check: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.root:
+            raise ValueError(f"--root must name the dataset folder, got {self.root!r}")
+        if not self.repo_id:
+            raise ValueError(f"--repo_id must not be empty, got {self.repo_id!r}")
 
 
 def main(argv: list[str] | None = None) -> int:
+    cfg = parse_cli(RepairConfig, argv, PROG)
     from lerobot_dextac.datasets.repair import repair_dataset
 
-    p = argparse.ArgumentParser(prog="lerobot-dextac-repair", description=__doc__.split("\n\n")[0])
-    p.add_argument("root", help="dataset root (the folder holding meta/ and data/)")
-    p.add_argument("--repo-id", default="local/dextac", help="repo id to open it with after the repair")
-    p.add_argument("--no-check", action="store_true", help="skip loading it and the integrity check afterwards")
-    args = p.parse_args(argv)
     try:
-        report = repair_dataset(args.root)
+        report = repair_dataset(cfg.root)
     except (FileNotFoundError, RuntimeError) as err:
-        print(f"lerobot-dextac-repair: {err}", file=sys.stderr)
+        print(f"{PROG}: {err}", file=sys.stderr)
         return 1
-    if not args.no_check and report["episodes"]:
+    if cfg.check and report["episodes"]:
         from lerobot_dextac.datasets.integrity import check_dataset
 
-        rep = check_dataset(args.root, args.repo_id)
+        rep = check_dataset(cfg.root, cfg.repo_id)
         report["integrity_ok"] = rep.ok
         report["integrity_failures"] = rep.failures
     print(json.dumps(report, indent=1))

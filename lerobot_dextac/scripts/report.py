@@ -1,7 +1,7 @@
-"""``lerobot-dextac-report EVAL_DIR...``: the paper's F/P/S table from ``lerobot-eval`` runs of the
-``dextac_syringe`` env, one row per controller mode (or ``--labels`` label) in the order given, one column
-group per syringe size. Run directories of one mode but different sizes (one replay checkpoint and
-lerobot-eval run per size) merge into one row; two of one mode and size stay apart, named by folder.
+"""``lerobot-dextac-report --eval_dirs='[EVAL_DIR,...]'``: the paper's F/P/S table from ``lerobot-eval``
+runs of the ``dextac_syringe`` env, one row per controller mode (or ``--labels`` label) in the order given,
+one column group per syringe size. Run directories of one mode but different sizes (one replay checkpoint
+and lerobot-eval run per size) merge into one row; two of one mode and size stay apart, named by folder.
 
 lerobot-eval's ``eval_info.json`` keeps only success per episode, so the env also writes one JSON line per
 finished episode into ``<EVAL_DIR>/dextac_outcomes/`` (or ``--env.outcome_dir``; pass that folder here
@@ -12,21 +12,26 @@ their success count equals eval_info's ``pc_success``.
 
 Example::
 
-    lerobot-dextac-report outputs/eval/position outputs/eval/force outputs/eval/force_cop --json table.json
-    lerobot-dextac-report outputs/eval/{30,50,60}_position outputs/eval/{30,50,60}_force ...
+    lerobot-dextac-report --eval_dirs='[outputs/eval/position,outputs/eval/force,outputs/eval/force_cop]' \
+        --json=table.json
+    lerobot-dextac-report --eval_dirs='[outputs/eval/30_force,outputs/eval/50_force,outputs/eval/60_force]'
+    lerobot-dextac-report --eval_dirs='[outputs/eval/a,outputs/eval/b]' --labels='[w/o CoP,DexTac]' --reasons=true
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import re
 import sys
 from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
+from lerobot_dextac.scripts._args import parse_cli
 from lerobot_dextac.scripts.tables import fps_table, label_width
+
+PROG = "lerobot-dextac-report"
 
 OUTCOME_SUBDIR = "dextac_outcomes"  # = lerobot_dextac.envs.configs.OUTCOME_SUBDIR (not imported: keep this light)
 OUTCOMES = ("failure", "partial", "success")
@@ -171,27 +176,43 @@ def report(paths: list[str], labels: list[str] | None = None) -> tuple[str, list
     return text, summaries
 
 
+@dataclass
+class ReportConfig:
+    """The paper's F/P/S table from lerobot-eval runs of the dextac_syringe env."""
+
+    # lerobot-eval --output_dir folders (or their outcome-record folders), one row each, e.g. --eval_dirs='[a,b]'.
+    eval_dirs: list[str]
+    # Row labels, one per eval dir in the same order, e.g. --labels='[w/o CoP,DexTac]' (default: controller mode).
+    labels: list[str] | None = None
+    # Also list each row's outcome reasons with their counts.
+    reasons: bool = False
+    # Also write the rows as JSON to this file.
+    json: str | None = None
+
+    def __post_init__(self) -> None:
+        if not self.eval_dirs or not all(self.eval_dirs):
+            raise ValueError(f"--eval_dirs={self.eval_dirs} names no folder; give the lerobot-eval --output_dir "
+                             "folders, e.g. --eval_dirs='[outputs/eval/a,outputs/eval/b]'")
+        if self.labels is not None and len(self.labels) != len(self.eval_dirs):
+            raise ValueError(f"--labels={self.labels} gives {len(self.labels)} labels for {len(self.eval_dirs)} "
+                             "eval dirs; give one label per --eval_dirs entry, or none")
+
+
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="lerobot-dextac-report", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("eval_dirs", nargs="+", help="lerobot-eval --output_dir folders (or outcome-record folders)")
-    p.add_argument("--labels", nargs="+", default=None, help="row labels, one per eval dir (default: controller mode)")
-    p.add_argument("--reasons", action="store_true", help="also list the outcome reasons per row")
-    p.add_argument("--json", default=None, help="also write the table as JSON to this file")
-    args = p.parse_args(argv)
+    cfg = parse_cli(ReportConfig, argv, PROG)
     try:
-        text, summaries = report(args.eval_dirs, args.labels)
+        text, summaries = report(cfg.eval_dirs, cfg.labels)
     except ReportError as err:
-        print(f"lerobot-dextac-report: error: {err}", file=sys.stderr)
+        print(f"{PROG}: error: {err}", file=sys.stderr)
         return 2
     print(text)
-    if args.reasons:
+    if cfg.reasons:
         for s in summaries:
             print(f"\n{s['label']}:")
             for reason, n in s["reasons"].items():
                 print(f"  {n:>4}  {reason}")
-    if args.json:
-        Path(args.json).write_text(json.dumps(summaries, indent=1, default=str))
+    if cfg.json:
+        Path(cfg.json).write_text(json.dumps(summaries, indent=1, default=str))
     return 0
 
 

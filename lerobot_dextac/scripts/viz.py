@@ -6,14 +6,16 @@ with their names, its blueprint) logs the episode; this adds what it cannot show
 and the centre of pressure (``tactile/<finger>/markers``, ``tactile/<finger>/cop``), and force and CoP over
 time (``force/<finger>`` N, ``cop/<finger>/x|y`` mm), with a blueprint that puts them beside LeRobot's views.
 
-    lerobot-dextac-viz --root DIR --episode K                 # opens the rerun viewer (needs a display)
-    lerobot-dextac-viz --root DIR --episode K --save out.rrd  # headless: a recording file
-    lerobot-dextac-viz --root DIR --episode K --web           # a remote machine: open http://HOST:9090
+    lerobot-dextac-viz --root=DIR --episode_index=K                                # the rerun viewer (a display)
+    lerobot-dextac-viz --root=DIR --episode_index=K --save=true --output_dir=OUT  # headless: OUT/<repo>_episode_K.rrd
+    lerobot-dextac-viz --root=DIR --episode_index=K --mode=distant                # remote: open http://HOST:9090
+
+The flags are those of ``lerobot-dataset-viz`` where they mean the same (``--repo_id``, ``--root``,
+``--episode_index``, ``--save`` with ``--output_dir``, ``--mode``, ``--web_port``, ``--grpc_port``).
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import os
 import shutil
@@ -21,14 +23,68 @@ import signal
 import subprocess
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from lerobot_dextac.features import FINGERS, marker_cloud_key, marker_valid_key
+from lerobot_dextac.scripts._args import parse_cli
 from lerobot_dextac.tactile.rerun_log import displacement_colors, log_fingertip  # noqa: F401 (re-exported)
 
+PROG = "lerobot-dextac-viz"
 TACTILE = "tactile"
+MODES = ("local", "distant")
+
+
+@dataclass
+class VizConfig:
+    """One episode of a DexTac dataset in rerun: LeRobot's dataset viewer plus marker clouds, CoP and force."""
+
+    # Dataset root (the folder holding meta/ and data/), as lerobot-dataset-viz's --root.
+    root: str
+    # Repo id to open the dataset with, as lerobot-dataset-viz's --repo_id (a local dataset needs no real one).
+    repo_id: str = "local/dextac"
+    # Episode to show (0-based), as lerobot-dataset-viz's --episode_index.
+    episode_index: int = 0
+    # 'local': spawn the rerun viewer here (needs a display); 'distant': serve a web viewer for a remote browser.
+    mode: str = "local"
+    # Write the recording to --output_dir as <repo_id>_episode_<K>.rrd and exit (headless), as lerobot-dataset-viz.
+    save: bool = False
+    # Folder of the .rrd file that --save=true writes (as lerobot-dataset-viz's --output_dir).
+    output_dir: str | None = None
+    # TCP port of the web viewer page with --mode=distant (open http://HOST:PORT).
+    web_port: int = 9090
+    # TCP port the web viewer fetches the recording from with --mode=distant (rerun's gRPC server).
+    grpc_port: int = 9876
+    # Log the tactile entities (clouds, force, CoP) of every n-th frame only; 1 logs every frame.
+    every: int = 1
+
+    def __post_init__(self) -> None:
+        if not self.root:
+            raise ValueError(f"--root must name the dataset folder, got {self.root!r}")
+        if self.episode_index < 0:
+            raise ValueError(f"--episode_index must be >= 0, got {self.episode_index}")
+        if self.mode not in MODES:
+            raise ValueError(f"--mode={self.mode!r} is not one of {list(MODES)}")
+        if self.save and not self.output_dir:
+            raise ValueError(f"--save=true needs --output_dir (the folder of the .rrd file), got {self.output_dir!r}")
+        if self.save and self.mode == "distant":
+            raise ValueError("--save=true writes a file and exits, --mode=distant serves a viewer: choose one")
+        for name in ("web_port", "grpc_port"):
+            port = getattr(self, name)
+            if not 1 <= port <= 65535:
+                raise ValueError(f"--{name}={port} is not a TCP port (1..65535)")
+        if self.web_port == self.grpc_port:
+            raise ValueError(f"--web_port and --grpc_port are both {self.web_port}; they need two ports")
+        if self.every < 1:
+            raise ValueError(f"--every must be >= 1 (every n-th frame), got {self.every}")
+
+    def rrd_path(self) -> Path | None:
+        """The file --save=true writes: lerobot-dataset-viz's name, in --output_dir."""
+        if not self.save:
+            return None
+        return Path(self.output_dir) / f"{self.repo_id.replace('/', '_')}_episode_{self.episode_index}.rrd"
 
 
 def _blueprint(ds, has_markers: bool):
@@ -97,7 +153,7 @@ def _rerun_cli() -> str:
     cli = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
     if cli is None:
         raise SystemExit(
-            "lerobot-dextac-viz: the `rerun` viewer is not installed next to this Python (pip install rerun-sdk)"
+            f"{PROG}: the `rerun` viewer is not installed next to this Python (pip install rerun-sdk)"
         )
     return cli
 
@@ -106,32 +162,25 @@ def main(argv: list[str] | None = None) -> int:
     from lerobot.utils.utils import init_logging
 
     init_logging()
-    p = argparse.ArgumentParser(prog="lerobot-dextac-viz", description=__doc__.split("\n\n")[0])
-    p.add_argument("--root", required=True, help="dataset root")
-    p.add_argument("--episode", type=int, default=0)
-    p.add_argument("--repo-id", default="local/dextac")
-    p.add_argument("--save", default=None, help="write an .rrd file and exit (headless)")
-    p.add_argument("--web", action="store_true", help="serve a web viewer for a browser on another machine")
-    p.add_argument("--web-port", type=int, default=9090, help="port of the web viewer (--web)")
-    p.add_argument("--grpc-port", type=int, default=9876, help="port the web viewer fetches the recording from (--web)")
-    p.add_argument("--every", type=int, default=1, help="log the tactile entities of every n-th frame")
-    args = p.parse_args(argv)
+    cfg = parse_cli(VizConfig, argv, PROG)
     from lerobot_dextac.extras import require
 
-    require("rerun", "viz", "lerobot-dextac-viz")
+    require("rerun", "viz", PROG)
+    save = cfg.rrd_path()
     try:
-        out = log_episode(args.root, args.episode, args.repo_id, save=args.save, every=args.every)
+        out = log_episode(cfg.root, cfg.episode_index, cfg.repo_id, save=None if save is None else str(save),
+                          every=cfg.every)
     except (ValueError, FileNotFoundError) as err:
-        raise SystemExit(f"lerobot-dextac-viz: {err}") from None
+        raise SystemExit(f"{PROG}: {err}") from None
     print(out, flush=True)
-    if args.save:
+    if cfg.save:
         return 0
     cmd = [_rerun_cli(), out["rrd"]]
-    if args.web:  # rerun's own web viewer serving the recording; Ctrl-C stops it
-        cmd += ["--serve-web", "--web-viewer-port", str(args.web_port), "--port", str(args.grpc_port)]
+    if cfg.mode == "distant":  # rerun's own web viewer serving the recording; Ctrl-C stops it
+        cmd += ["--serve-web", "--web-viewer-port", str(cfg.web_port), "--port", str(cfg.grpc_port)]
         print(
-            f"web viewer: open http://HOST:{args.web_port}/?url=rerun%2Bhttp%3A%2F%2FHOST%3A{args.grpc_port}%2Fproxy "
-            f"with HOST this machine's name (ports {args.web_port} and {args.grpc_port}); Ctrl-C stops",
+            f"web viewer: open http://HOST:{cfg.web_port}/?url=rerun%2Bhttp%3A%2F%2FHOST%3A{cfg.grpc_port}%2Fproxy "
+            f"with HOST this machine's name (ports {cfg.web_port} and {cfg.grpc_port}); Ctrl-C stops",
             flush=True,
         )
     # Its own process group: `rerun` is a wrapper that starts the viewer binary, and both must stop with us.

@@ -234,22 +234,39 @@ def markdown_table(checks: list[ContactCheck]) -> str:
     return "\n".join(rows)
 
 
+PROG = "python -m lerobot_dextac.sim.contact_check"
+
+
+@dataclass
+class ContactCheckConfig:
+    """Stick, slip and creep of the pad on the thumb rest per MuJoCo contact setting."""
+
+    # Pad-on-thumb-rest friction coefficient to test every setting at (default: the scene's THUMB_REST_FRICTION).
+    friction: float | None = None
+    # Also write the measured rows as JSON to this file.
+    json: str | None = None
+
+    def __post_init__(self) -> None:
+        from lerobot_dextac.task_settings import check_friction
+
+        if self.friction is not None:
+            check_friction("--friction", self.friction)
+
+
 def main(argv: list[str] | None = None) -> int:
-    import argparse
     import json
 
-    p = argparse.ArgumentParser(description="Stick, slip and creep of the pad on the thumb rest per MuJoCo setting")
-    p.add_argument("--friction", type=float, default=None, help="pad-on-rest friction (default: the scene's)")
-    p.add_argument("--json", default=None, help="also write the rows to this file")
-    args = p.parse_args(argv)
-    checks = check_candidates(args.friction)
+    from lerobot_dextac.cli_args import parse_cli
+
+    cfg = parse_cli(ContactCheckConfig, argv, PROG)
+    checks = check_candidates(cfg.friction)
     print(markdown_table(checks))
     print(
         f"mujoco {mujoco.__version__}; load {PAD_LOAD_N} N, tilt {TILT_RATE_DEG_S} deg/s, slip onset at "
         f"{SLIP_ONSET_MM} mm, creep over {CREEP_TIME_S:g} s at {CREEP_LOAD_FRACTION:.0%} of the limit"
     )
-    if args.json:
-        with open(args.json, "w") as fh:
+    if cfg.json:
+        with open(cfg.json, "w") as fh:
             json.dump([c.to_dict() for c in checks], fh, indent=1)
     return 0 if next(c for c in checks if c.settings == scene_contact_settings()).passes else 1
 
@@ -262,6 +279,7 @@ __all__ = [
     "CANDIDATES",
     "MUJOCO_DEFAULTS",
     "ContactCheck",
+    "ContactCheckConfig",
     "ContactSettings",
     "check_candidates",
     "check_contact",

@@ -12,14 +12,14 @@ reports the cloud its stereo tracker found in the last camera frame, so the simu
   tracker does. The default 0.061 is 1 - 0.939: Marknet, the GelStereo learned marker localiser, finds
   93.9 % of the irregular markers in contact areas (Zhang et al., "Real-Time Marker Localization
   Learning for GelStereo Tactile Sensing", arXiv 2211.13428; contour-based blob detection found 51.6 %,
-  ``--sweep marker_dropout=0.48`` models that). Markers outside contact keep their round shape and are
+  ``--sweep=marker_dropout=0.48`` models that). Markers outside contact keep their round shape and are
   not dropped.
 - **position noise**: each found marker's triangulated position gets zero-mean Gaussian noise of
   ``position_noise_mm`` per axis. No published per-marker noise figure for GelStereo sensors was found;
   0.01 mm is our estimate (a tenth of a pixel of centroid noise at roughly 0.05 mm per pixel of a
   640x480 tactile image, doubled for the depth of a short-baseline stereo pair). It sits at a fifth of
   eq. (2)'s 0.05 mm press threshold, so noise alone almost never marks a marker pressed; from about
-  0.02 mm on, noise-pressed markers pull the CoP towards the dome centre (``--sweep marker_noise_mm``
+  0.02 mm on, noise-pressed markers pull the CoP towards the dome centre (``--sweep=marker_noise_mm=...``
   measures what that does to the task).
 
 Noise is drawn from the episode's seed, so every seed is repeatable. ``enabled=False`` gives the ideal

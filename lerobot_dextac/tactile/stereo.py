@@ -171,8 +171,8 @@ class StereoCalibration:
         path = Path(path)
         if not path.is_file():
             raise StereoCalibrationError(
-                f"stereo calibration file {str(path)!r} not found; "
-                "run `lerobot-dextac-calibrate-biotip` for this sensor"
+                f"stereo calibration file {str(path)!r} not found; run `lerobot-dextac-calibrate-biotip "
+                f"--sensor_id={expected_sensor_id or path.stem}` for this sensor"
             )
         try:
             data = json.loads(path.read_text())

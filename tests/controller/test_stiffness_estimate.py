@@ -66,8 +66,7 @@ def test_estimate_cli_on_the_simulated_hand(tmp_path, capsys):
     from lerobot_dextac.scripts import estimate_stiffness
 
     out = tmp_path / "k.json"
-    assert estimate_stiffness.main(["--sizes", "30", "--seeds", "1", "--first-seed", "1", "--workers", "1",
-                                    "--json", str(out)]) == 0
+    assert estimate_stiffness.main(["--sizes=[30]", "--seeds=1", "--first_seed=1", "--workers=1", f"--json={out}"]) == 0
     body = json.loads(out.read_text())
     assert body["seeds"] == [1] and all(s is not None and 0.2 < s < 2.0 for s in body["runs"][0]["scale"])
     # Seed 1's index finger stalls 29 control steps (1 s) on the current physics, the others 300+; a scalar

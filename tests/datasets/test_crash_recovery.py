@@ -32,7 +32,7 @@ def _recover_and_check(root, completed: int) -> int:
     from lerobot_dextac.datasets import integrity
     from lerobot_dextac.scripts import repair
 
-    assert repair.main([str(root), "--repo-id", REPO]) == 0
+    assert repair.main([f"--root={root}", f"--repo_id={REPO}"]) == 0
     ds = LeRobotDataset(REPO, root=root)
     assert ds.meta.total_episodes >= completed  # every episode whose save completed survived
     assert len(ds) == ds.meta.total_frames == 20 * ds.meta.total_episodes
@@ -231,8 +231,16 @@ def test_kill_during_stock_lerobot_record_keeps_completed_episodes(tmp_path, vid
 def test_repair_refuses_a_folder_that_is_no_dataset(tmp_path, capsys):
     from lerobot_dextac.scripts import repair
 
-    assert repair.main([str(tmp_path)]) == 1
+    assert repair.main([f"--root={tmp_path}", "--check=false"]) == 1
     assert "not a LeRobot dataset" in capsys.readouterr().err
+    cfg = repair.RepairConfig(root=str(tmp_path))
+    assert cfg.repo_id == "local/dextac" and cfg.check
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-repair: .*'maybe' into a bool"):
+        repair.main([f"--root={tmp_path}", "--check=maybe"])
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-repair: --repo_id must not be empty"):
+        repair.main([f"--root={tmp_path}", "--repo_id="])
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-repair: .*`root`"):
+        repair.main([])
 
 
 @pytest.mark.parametrize("where", ["recording", "saving"])

@@ -17,7 +17,7 @@ def image_dataset(tmp_path_factory):
 
 def test_same_values_as_lerobots_query_from_the_column_alone(image_dataset):
     """The chunk query serves the action column alone (no whole rows formatted) and gives LeRobot's values;
-    how much faster: lerobot-dextac-bench --storage."""
+    how much faster: lerobot-dextac-bench --storage=true."""
     from lerobot.datasets.dataset_reader import DatasetReader
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 

@@ -91,6 +91,20 @@ def test_demos_load_and_pass_integrity(demo_root):
     )
 
 
+def test_integrity_cli_flags(demo_root, capsys):
+    """python -m lerobot_dextac.datasets.integrity --root=DIR --repo_id=ID; bad values exit naming them."""
+    assert integrity.main([f"--root={demo_root}", "--repo_id=local/dextac_30ml"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["failures"] == [] and out["episodes"] == 2
+    prog = r"python -m lerobot_dextac\.datasets\.integrity"
+    with pytest.raises(SystemExit, match=rf"^{prog}: .*`root`"):
+        integrity.main(["--repo_id=local/dextac_30ml"])
+    with pytest.raises(SystemExit, match=rf"^{prog}: --repo_id must not be empty, got ''"):
+        integrity.main([f"--root={demo_root}", "--repo_id="])
+    with pytest.raises(SystemExit):
+        integrity.main([f"--root={demo_root}", "--repo-id=local/dextac_30ml"])  # the argparse spelling is gone
+
+
 def test_integrity_detects_bad_data(demo_root):
     from lerobot.datasets import LeRobotDataset
 

@@ -94,3 +94,23 @@ def test_an_episode_missing_from_the_logs_leaves_the_dataset_unchanged(tmp_path)
     assert sorted((p.relative_to(root), p.stat().st_size) for p in root.rglob("*") if p.is_file()) == before
     with pytest.raises(MarkerLogError, match="no marker log under"):
         add_markers_from_logs(root, [tmp_path / "nowhere"])
+
+
+def test_cli_flags(tmp_path, capsys):
+    """lerobot-dextac-add-markers --root=... --logs='[...]' --check=false; bad values exit naming them."""
+    import json
+
+    from lerobot_dextac.scripts.add_markers import main
+
+    root, expected = _record(tmp_path)
+    assert main([f"--root={root}", "--logs=[/nowhere/at/all]", "--repo_id=local/t"]) == 1
+    assert "no marker log under" in capsys.readouterr().err
+    assert main([f"--root={root}", f"--logs=[{tmp_path / 'logs'}]", "--repo_id=local/t", "--check=false"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["added"] and report["frames"] == len(expected) and "consistency" not in report
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-add-markers: --logs=\[\] names no folder"):
+        main([f"--root={root}", "--logs=[]"])
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-add-markers: .*'sometimes' into a bool"):
+        main([f"--root={root}", "--check=sometimes"])
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-add-markers: .*`root`"):
+        main([f"--logs=[{tmp_path / 'logs'}]"])

@@ -22,7 +22,7 @@ def checkpoint(tmp_path_factory):
     from lerobot_dextac.scripts.make_replay_policy import main
 
     out = tmp_path_factory.mktemp("replay") / "ckpt"
-    assert main(["--syringe-ml", "30", "--seed", "0", "--out", str(out)]) == 0
+    assert main(["--syringe_ml=30", "--seed=0", f"--out={out}"]) == 0
     return out
 
 
@@ -122,7 +122,7 @@ def test_lerobot_eval_cli_with_replay_policy_then_report(checkpoint, tmp_path):
     merge = subprocess.run(
         [
             str(Path(sys.executable).with_name("lerobot-dextac-merge-eval")),
-            *map(str, parts),
+            f"--parts=[{','.join(map(str, parts))}]",
             f"--output_dir={tmp_path / 'merged'}",
         ],
         capture_output=True,

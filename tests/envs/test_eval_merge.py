@@ -82,5 +82,21 @@ def test_merge_cli_reports_the_error(tmp_path, capsys):
     from lerobot_dextac.scripts.merge_eval import main
 
     a = _part(tmp_path / "a", [1000, 1001], [1.0, 1.0])
-    assert main([str(a), str(a), "--output_dir", str(tmp_path / "all")]) == 1
+    assert main([f"--parts=[{a},{a}]", f"--output_dir={tmp_path / 'all'}"]) == 1
     assert "seed 1000 was run by both" in capsys.readouterr().err
+
+
+def test_merge_cli_flags(tmp_path, capsys):
+    """draccus flags: --parts as a list, --output_dir; a bad or missing value exits naming it."""
+    from lerobot_dextac.scripts.merge_eval import main
+
+    a = _part(tmp_path / "a", [1000, 1001], [1.0, 1.0])
+    b = _part(tmp_path / "b", [1002], [0.0])
+    assert main([f"--parts=[{b},{a}]", f"--output_dir={tmp_path / 'all'}"]) == 0
+    assert json.loads(capsys.readouterr().out)["overall"]["n_episodes"] == 3
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-merge-eval: --parts=\[\] names no folder"):
+        main(["--parts=[]", f"--output_dir={tmp_path / 'x'}"])
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-merge-eval: .*`output_dir`"):
+        main([f"--parts=[{a}]"])
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-merge-eval: .*'a_dir'"):
+        main(["--parts=a_dir", f"--output_dir={tmp_path / 'x'}"])  # a list needs brackets

@@ -100,6 +100,11 @@ def test_workers_split_an_eval_stage_by_seed_range_and_merge_it(tmp_path, monkey
         st.seeds[3:],
     ]
     assert "lerobot-dextac-merge-eval" in st.commands[-1][0]
+    from lerobot_dextac.scripts._args import parse_cli
+    from lerobot_dextac.scripts.merge_eval import MergeEvalConfig
+
+    merge = parse_cli(MergeEvalConfig, st.commands[-1][1:], "lerobot-dextac-merge-eval")  # the recorded flags parse
+    assert merge.output_dir == str(d / "eval") and merge.parts == [str(d / "parts" / f"seed{s}") for s in st.seeds[::3]]
     with pytest.raises(ValueError, match="workers must be >= 1"):
         build_stages("all", "small", tmp_path, workers=0)
 
@@ -114,7 +119,7 @@ def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     from lerobot_dextac.scripts import experiments
 
     out = tmp_path / "exp"
-    assert experiments.main(["--suite", "all", "--scale", "smoke", "--out", str(out)]) == 0
+    assert experiments.main(["--suite=all", "--scale=smoke", f"--out={out}"]) == 0
     report = (out / "report.md").read_text()
     for needle in (
         "Table I",
@@ -159,7 +164,7 @@ def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     capsys.readouterr()
 
     (out / "demos_30ml" / "dextac_30ml" / "meta" / "info.json").unlink()  # corrupt: redo that stage only
-    assert experiments.main(["--suite", "all", "--scale", "smoke", "--out", str(out)]) == 0
+    assert experiments.main(["--suite=all", "--scale=smoke", f"--out={out}"]) == 0
     log = capsys.readouterr().out
     assert "demos_30ml] finished before, but its outputs are bad" in log
     assert log.count("reused") == len(names) - 1
@@ -172,7 +177,7 @@ def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     shutil.rmtree(ckpts / "000004")
     (ckpts / "last").unlink()
     (ckpts / "last").symlink_to("000002")
-    assert experiments.main(["--suite", "all", "--scale", "smoke", "--out", str(out)]) == 0
+    assert experiments.main(["--suite=all", "--scale=smoke", f"--out={out}"]) == 0
     log = capsys.readouterr().out
     assert "[train_dextac] continuing the run that stopped part way" in log
     assert "--resume=true" in (out / "train_dextac" / "log.txt").read_text()
@@ -184,14 +189,14 @@ def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
                                  ("data_efficiency", "## Data efficiency", "## Table I:"),
                                  ("tactile_only", "## Table III", "## Robustness"),
                                  ("training_seeds", "## Two training seeds", "## Table III")):
-        assert experiments.main(["--suite", name, "--scale", "smoke", "--out", str(out)]) == 0
+        assert experiments.main([f"--suite={name}", "--scale=smoke", f"--out={out}"]) == 0
         assert " running " not in capsys.readouterr().out, name
         text = (out / "report.md").read_text()
         assert needle in text and absent not in text, name
 
-    # --report-only on a run part way: nothing runs, the finished points are reported and the rest named.
+    # --report_only=true on a run part way: nothing runs, the finished points are reported and the rest named.
     (out / "robust_lateral_mm_10_dextac" / "stage.json").unlink()
-    assert experiments.main(["--suite", "robustness", "--scale", "smoke", "--out", str(out), "--report-only"]) == 0
+    assert experiments.main(["--suite=robustness", "--scale=smoke", f"--out={out}", "--report_only=true"]) == 0
     log = capsys.readouterr().out
     assert " running " not in log and "stages have finished" in log
     text = (out / "report.md").read_text()
@@ -202,5 +207,5 @@ def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     rec = json.loads(rec_path.read_text())
     rec["config_hash"] = "0" * 16  # as if made under another configuration
     rec_path.write_text(json.dumps(rec))
-    assert experiments.main(["--suite", "all", "--scale", "smoke", "--out", str(out)]) == 1
+    assert experiments.main(["--suite=all", "--scale=smoke", f"--out={out}"]) == 1
     assert "stage train_dextac" in capsys.readouterr().err

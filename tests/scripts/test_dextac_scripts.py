@@ -83,6 +83,32 @@ def test_viz_writes_rrd_with_markers_cop_force_images(cli_demos, tmp_path):
         assert view in tables, view
 
 
+def test_viz_cli_saves_under_lerobot_dataset_viz_names(cli_demos, tmp_path, capsys):
+    """lerobot-dataset-viz's flags: --repo_id, --root, --episode_index, --save=true with --output_dir (the .rrd
+    named as LeRobot's viewer names it); bad values exit naming them."""
+    from lerobot_dextac.scripts import viz
+
+    argv = [f"--root={cli_demos / 'dextac_60ml'}", "--repo_id=local/dextac_60ml", "--episode_index=0",
+            "--save=true", f"--output_dir={tmp_path}", "--every=2"]
+    assert viz.main(argv) == 0
+    rrd = tmp_path / "local_dextac_60ml_episode_0.rrd"
+    assert rrd.read_bytes()[:4] == b"RRF2" and str(rrd) in capsys.readouterr().out
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-viz: episode 5 not in .* 0\.\.0"):
+        viz.main([argv[0], "--episode_index=5", "--save=true", f"--output_dir={tmp_path}"])
+    for bad, message in [
+        (["--mode=web"], r"--mode='web' is not one of \['local', 'distant'\]"),
+        (["--episode_index=-1"], "--episode_index must be >= 0, got -1"),
+        (["--save=true"], "--save=true needs --output_dir"),
+        (["--save=true", "--output_dir=o", "--mode=distant"], "--save=true writes a file .* choose one"),
+        (["--web_port=70000"], r"--web_port=70000 is not a TCP port \(1..65535\)"),
+        (["--grpc_port=9090"], "--web_port and --grpc_port are both 9090"),
+        (["--every=0"], "--every must be >= 1"),
+        (["--episode=1"], None),  # the old argparse spelling is gone
+    ]:
+        with pytest.raises(SystemExit, match=None if message is None else rf"^lerobot-dextac-viz: {message}"):
+            viz.main(["--root=r", *bad])
+
+
 def test_displacement_colours():
     from lerobot_dextac.scripts.viz import displacement_colors
 
@@ -174,7 +200,7 @@ def test_lerobot_record_cli_two_episodes(tmp_path):
         assert f"{f}.force_n" in feats["action"]["names"]
     # The README's one-line follow-up: the robot's logged marker clouds joined in, frame by frame.
     add = subprocess.run(
-        [str(BIN / "lerobot-dextac-add-markers"), str(root), "--logs", str(tmp_path / "marker_logs")],
+        [str(BIN / "lerobot-dextac-add-markers"), f"--root={root}", f"--logs=[{tmp_path / 'marker_logs'}]"],
         capture_output=True,
         text=True,
         timeout=240,
@@ -305,16 +331,16 @@ def test_check_sweep_names_and_ranges_are_checked():
     assert sweep_overrides(SWEEPS["latency_frames"], 2.0)[0]["tracking"].latency_frames == 2
 
 
-def test_check_cli_refuses_a_bad_sweep(capsys):
+def test_check_cli_refuses_a_bad_sweep():
     from lerobot_dextac.scripts import check
 
-    with pytest.raises(SystemExit):
-        check.main(["--sweep", "offset_normal_mm=20", "--seeds", "1"])
-    assert "offset_normal_mm: [20.0] outside its physical range [-10.0, 10.0] mm" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        check.main(["--sweep=offset_normal_mm=20", "--seeds=1"])
+    assert "--sweep=offset_normal_mm: [20.0] outside its physical range [-10.0, 10.0] mm" in str(exc.value.code)
 
 
 def test_viz_web_serves_a_viewer_for_a_remote_browser(cli_demos):
-    """--web: rerun's web viewer over HTTP (and the recording over gRPC) for a machine without a display."""
+    """--mode=distant: rerun's web viewer over HTTP (and the recording over gRPC) for a machine without a display."""
     import socket
     import urllib.request
 
@@ -327,13 +353,10 @@ def test_viz_web_serves_a_viewer_for_a_remote_browser(cli_demos):
     proc = subprocess.Popen(
         [
             str(BIN / "lerobot-dextac-viz"),
-            "--root",
-            str(cli_demos / "dextac_20ml"),
-            "--web",
-            "--web-port",
-            str(web),
-            "--grpc-port",
-            str(grpc),
+            f"--root={cli_demos / 'dextac_20ml'}",
+            "--mode=distant",
+            f"--web_port={web}",
+            f"--grpc_port={grpc}",
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

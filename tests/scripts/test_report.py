@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from lerobot_dextac.scripts.report import ReportError, load_run, main, report
+from lerobot_dextac.scripts.report import ReportConfig, ReportError, load_run, main, report
 
 
 def _write_run(root, controller, outcomes_by_size, pc_by_size=None, n_by_size=None, split=2, physics="abc123"):
@@ -37,7 +37,7 @@ def test_table_counts_and_rates(tmp_path, capsys):
     pos = _write_run(tmp_path / "pos", "position", {30: ["failure", "partial", "partial", "failure"]})
     fcop = _write_run(tmp_path / "fcop", "force_cop", {30: ["success", "success", "partial", "success"],
                                                        50: ["success", "failure"]})
-    assert main([str(pos), str(fcop), "--json", str(tmp_path / "t.json")]) == 0
+    assert main([f"--eval_dirs=[{pos},{fcop}]", f"--json={tmp_path / 't.json'}"]) == 0
     out = capsys.readouterr().out
     lines = out.splitlines()
     assert "30 mL F/P/S" in lines[0] and "50 mL F/P/S" in lines[0]
@@ -76,7 +76,7 @@ def test_runs_of_one_mode_and_different_sizes_make_one_row(tmp_path, capsys):
     f30 = _write_run(tmp_path / "f30", "force", {30: ["success", "partial"]})
     f60 = _write_run(tmp_path / "f60", "force", {60: ["success", "success", "failure"]})
     c30 = _write_run(tmp_path / "c30", "force_cop", {30: ["success", "success"]})
-    assert main([str(f30), str(c30), str(f60)]) == 0
+    assert main([f"--eval_dirs=[{f30},{c30},{f60}]"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].split() == ["force", "0/1/1", "1/0/2", "60.0", "[23.1,", "88.2]"]
     assert lines[2].split() == ["force_cop", "0/0/2", "0/0/0", "100.0", "[34.2,", "100.0]"]
@@ -103,7 +103,7 @@ def test_missing_or_duplicate_records(tmp_path, capsys):
         load_run(dup)
     empty = tmp_path / "empty"
     empty.mkdir()
-    assert main([str(empty)]) == 2
+    assert main([f"--eval_dirs=[{empty}]"]) == 2
     assert "no outcome records" in capsys.readouterr().err
 
 
@@ -130,3 +130,28 @@ def test_two_physics_versions_never_share_a_table(tmp_path):
     b = _write_run(tmp_path / "b", "force_cop", {30: ["success"]}, physics="bbb")
     with pytest.raises(ReportError, match=r"2 physics versions \['aaa', 'bbb'\]"):
         report([str(a), str(b)])
+
+
+def test_flags_labels_and_reasons(tmp_path, capsys):
+    """draccus flags: the eval dirs and labels as lists (labels may hold spaces, slashes and brackets)."""
+    a = _write_run(tmp_path / "a", "force", {30: ["success", "failure"]})
+    b = _write_run(tmp_path / "b", "force_cop", {30: ["success"]})
+    assert main([f"--eval_dirs=[{a},{b}]", "--labels=[force (w/o CoP),force_cop (DexTac)]", "--reasons=true"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[1].startswith("force (w/o CoP) ") and "because failure" in out
+    cfg = ReportConfig(eval_dirs=[str(a)])
+    assert cfg.labels is None and cfg.reasons is False and cfg.json is None
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--eval_dirs=[]"], r"--eval_dirs=\[\] names no folder"),
+        (["--eval_dirs=[a,b]", "--labels=[one]"], r"--labels=\['one'\] gives 1 labels for 2 eval dirs"),
+        (["--eval_dirs=[a]", "--reasons=maybe"], "'maybe'"),
+        ([], "eval_dirs"),
+    ],
+)
+def test_bad_flags_exit_naming_the_value(argv, message):
+    with pytest.raises(SystemExit, match=r"^lerobot-dextac-report: .*" + message):
+        main(argv)

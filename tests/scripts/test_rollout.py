@@ -14,7 +14,7 @@ def test_rollout_cli_runs_records_and_reports(tmp_path):
     from lerobot_dextac.scripts import make_replay_policy
 
     ckpt = tmp_path / "replay"
-    assert make_replay_policy.main(["--syringe-ml", "30", "--seed", "0", "--out", str(ckpt)]) == 0
+    assert make_replay_policy.main(["--syringe_ml=30", "--seed=0", f"--out={ckpt}"]) == 0
     out_json = tmp_path / "rollout.json"
     cmd = [sys.executable, "-m", "lerobot_dextac.scripts.rollout", "--robot.type=gex_dextac",
            "--robot.mode=deployment", "--robot.controller.mode=force_cop", "--robot.seed=1000",

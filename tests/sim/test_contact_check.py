@@ -45,3 +45,20 @@ def test_creep_falls_with_impratio():
 def test_bad_friction_is_refused():
     with pytest.raises(ValueError, match=r"friction must be a friction coefficient in \[0.05, 2.0\]"):
         check_contact(scene_contact_settings(), friction=-1.0)
+
+
+def test_cli_flags(tmp_path, capsys):
+    """python -m lerobot_dextac.sim.contact_check --friction=MU --json=FILE; a bad value exits naming it."""
+    import json
+
+    from lerobot_dextac.sim.contact_check import main
+
+    assert main(["--friction=0.7", f"--json={tmp_path / 'rows.json'}"]) == 0
+    assert "(the scene)" in capsys.readouterr().out
+    rows = json.loads((tmp_path / "rows.json").read_text())
+    assert rows and all(r["friction"] == 0.7 for r in rows)
+    prog = r"python -m lerobot_dextac\.sim\.contact_check"
+    with pytest.raises(SystemExit, match=rf"^{prog}: --friction must be a friction coefficient in \[0.05, 2.0\]"):
+        main(["--friction=-1"])
+    with pytest.raises(SystemExit, match=rf"(?s)^{prog}: `friction`: .*'slippery'"):
+        main(["--friction=slippery"])

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from lerobot_dextac.scripts.calibrate_biotip import main
+from lerobot_dextac.scripts.calibrate_biotip import CalibrateBiotipConfig, main
 from lerobot_dextac.tactile.biotip import dome_markers
 from lerobot_dextac.tactile.calibration import calibrate_stereo, design_sensor_pose
 from lerobot_dextac.tactile.render import StereoRig, render_stereo
@@ -42,8 +42,8 @@ def test_cli_calibrates_and_saves_next_to_lerobot_calibration(views, tmp_path, c
     for i, (left, right) in enumerate(views):
         cv2.imwrite(str(img_dir / f"left_{i:02d}.png"), left)
         cv2.imwrite(str(img_dir / f"right_{i:02d}.png"), right)
-    rc = main(["--sensor-id", "biotip-thumb", "--images", str(img_dir), "--calibration-dir", str(tmp_path / "cal"),
-               "--pattern", "7x5", "--square-mm", "1.5"])
+    rc = main(["--sensor_id=biotip-thumb", f"--images={img_dir}", f"--calibration_dir={tmp_path / 'cal'}",
+               "--pattern=7x5", "--square_mm=1.5"])
     out = capsys.readouterr().out
     assert rc == 0, out
     assert "RMS reprojection error" in out and "saved" in out
@@ -87,7 +87,35 @@ def test_too_few_views_is_a_clear_error(views, tmp_path, capsys):
         calibrate_stereo(blank, PATTERN, SQUARE, "x")
     empty = tmp_path / "empty"
     empty.mkdir()
-    rc = main(["--sensor-id", "x", "--images", str(empty), "--calibration-dir", str(tmp_path)])
+    rc = main(["--sensor_id=x", f"--images={empty}", f"--calibration_dir={tmp_path}"])
     assert rc == 1 and "no left_*.png / right_*.png pairs" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["--sensor-id", "x", "--images", str(empty), "--pattern", "7by5"])
+    with pytest.raises(SystemExit, match=r"--pattern must be COLSxROWS of inner corners, e.g. 7x5, got '7by5'"):
+        main(["--sensor_id=x", f"--images={empty}", "--pattern=7by5"])
+
+
+def test_cli_flags_and_their_checks(tmp_path):
+    """draccus flags; the one-source rule (argparse's mutually exclusive group) and every value check exit
+    with a message naming the bad value."""
+    from lerobot_dextac.scripts._args import parse_cli
+
+    cfg = parse_cli(CalibrateBiotipConfig, ["--sensor_id=t", "--left=/dev/video2", "--right=3", "--pattern=9X6",
+                                            "--square_mm=2", "--force_gain_n_per_mm=0.5"], "p")
+    assert (cfg.left, cfg.right, cfg.corners, cfg.square_mm, cfg.force_gain_n_per_mm) == ("/dev/video2", "3", (9, 6),
+                                                                                          2.0, 0.5)
+    assert parse_cli(CalibrateBiotipConfig, ["--sensor_id=t", f"--images={tmp_path}"], "p").images == tmp_path
+    assert parse_cli(CalibrateBiotipConfig, ["--sensor_id=t", "--side_by_side=0"], "p").side_by_side == "0"
+    prog = "lerobot-dextac-calibrate-biotip"
+    for argv, message in [
+        ([], "`sensor_id`"),
+        (["--sensor_id=t"], "exactly one source .* got none"),
+        (["--sensor_id=t", "--left=0", "--right=1", "--images=d"], "exactly one source .* got --left, --images"),
+        (["--sensor_id=t", "--left=0"], "--left=0 needs --right"),
+        (["--sensor_id=t", "--side_by_side=0", "--right=1"], "--right=1 is only used with --left"),
+        (["--sensor_id=t", "--side_by_side=0", "--pattern=2x5"], "at least 3x3 inner corners, got '2x5'"),
+        (["--sensor_id=t", "--side_by_side=0", "--square_mm=0"], "--square_mm must be > 0, got 0.0"),
+        (["--sensor_id=t", "--side_by_side=0", "--views=0"], "--views must be >= 1, got 0"),
+        (["--sensor_id=t", "--side_by_side=0", "--timeout_s=-1"], "--timeout_s must be > 0, got -1.0"),
+        (["--sensor_id=t", "--side_by_side=0", "--fps=fast"], "'fast'"),
+    ]:
+        with pytest.raises(SystemExit, match=rf"^{prog}: .*{message}"):
+            main(argv)

@@ -155,7 +155,7 @@ def test_calibration_file_roundtrip_and_bad_files(tmp_path):
 
     with pytest.raises(StereoCalibrationError, match="is for sensor 'index-07'.*configured as 'thumb-01'"):
         StereoCalibration.load(path, expected_sensor_id="thumb-01")
-    with pytest.raises(StereoCalibrationError, match="not found.*lerobot-dextac-calibrate-biotip"):
+    with pytest.raises(StereoCalibrationError, match="not found.*calibrate-biotip --sensor_id=missing`"):
         StereoCalibration.load(tmp_path / "missing.json")
     text = path.read_text()
     (tmp_path / "trunc.json").write_text(text[: len(text) // 2])

@@ -3,7 +3,7 @@
 bf16 pays only where the CPU multiplies bf16 in hardware (Intel AMX tiles or AVX512-BF16): there it
 roughly halves a training step. Elsewhere oneDNN emulates it, and on an AVX2-only AMD EPYC one
 training step under bf16 autocast took 12x longer than stock float32 ACT (``lerobot-dextac-bench
---policy``, docs/policy.md). So the defaults ("auto") follow the CPU the policy runs on, not the one
+--policy=true``, docs/policy.md). So the defaults ("auto") follow the CPU the policy runs on, not the one
 it was trained on.
 """
 

@@ -56,7 +56,7 @@ class GexDextacConfig(RobotConfig):
 
     # ---- marker clouds: lerobot-record cannot store the three (415, 3) clouds (LeRobot takes every
     # tuple-shaped feature for a camera), so the robot logs them per observation and
-    # `lerobot-dextac-add-markers ROOT` adds them to the recorded dataset (see marker_log.py).
+    # `lerobot-dextac-add-markers --root=ROOT` adds them to the recorded dataset (see marker_log.py).
     log_markers: bool = True
     # Folder of the marker logs; None: $HF_LEROBOT_HOME/marker_logs/gex_dextac/<id>.
     marker_log_dir: str | None = None

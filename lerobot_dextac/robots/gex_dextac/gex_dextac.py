@@ -209,8 +209,9 @@ class GexDextac(Robot):
                   "syringe_ml": cfg.syringe_ml, "seed": cfg.seed, "tactile": params}
         log_dir = cfg.marker_log_dir or marker_log.default_log_dir(str(self.id))
         self._marker_log = marker_log.MarkerLogWriter(log_dir, header)
+        logs = f" --logs='[{cfg.marker_log_dir}]'" if cfg.marker_log_dir else ""
         logger.info("%s: marker clouds logged to %s (add them to a recorded dataset with "
-                    "`lerobot-dextac-add-markers ROOT`)", self, self._marker_log.rows_path)
+                    "`lerobot-dextac-add-markers --root=ROOT%s`)", self, self._marker_log.rows_path, logs)
 
     def disconnect(self) -> None:
         if self._marker_log is not None:

@@ -103,10 +103,34 @@ def run_policy_bench(options: PolicyBenchOptions) -> dict:
     bs, chunk = options.batch_size, options.chunk_size
     train_batch = _batch(inputs, bs, chunk, with_action=True)
     obs = _batch(inputs, 1, chunk, with_action=False)
-    optimizers = {n: torch.optim.Adam(p.parameters(), lr=1e-4) for n, p in policies.items()}
+    load_before = os.getloadavg()[0]
+    train_s, infer_s, warmup_s = _time_policies(policies, train_batch, obs, options)
+    load_after = os.getloadavg()[0]
 
-    # Wall-clock and this process's CPU time: on a shared machine other jobs stretch the wall clock
-    # (the CPU time much less), so both are reported.
+    res: dict = {
+        "policy.setup": f"{n_cam} cameras {hw[0]}x{hw[1]}, batch {bs}, dim_model {options.dim_model}, "
+        f"chunk {chunk}, torch threads {torch.get_num_threads()}",
+    }
+    res.update(_rates(train_s, infer_s, bs))
+    res["policy.dextac_act.first_chunk_s_incl_compile"] = warmup_s["dextac_act"]
+    res["policy.load_avg_1min_before_after"] = f"{load_before:.2f} / {load_after:.2f}"
+    res.update(_inference_deviation(policies["dextac_act"], obs))
+    res.update(_ceiling(policies, train_batch, obs, res))
+    res["policy.target_train_3x_met"] = bool(res["policy.train_speedup_vs_act"] >= TARGET_TRAIN_SPEEDUP)
+    res["policy.target_chunk_20ms_met"] = bool(res["policy.dextac_act.chunk_ms_batch1"] <= TARGET_CHUNK_MS)
+    return res
+
+
+def _time_policies(policies: dict, train_batch: dict, obs: dict, options: PolicyBenchOptions):
+    """(wall s, this process's CPU s) of every timed training step per policy and of every chunk prediction per
+    inference setting ("dextac_act_eager": the same policy and frozen copy without torch.compile), and the
+    first prediction's wall time per setting (dextac_act's includes its compile). On a shared machine other
+    jobs stretch the wall clock much more than the CPU time, so both are kept."""
+    import torch
+
+    optimizers = {n: torch.optim.Adam(p.parameters(), lr=1e-4) for n, p in policies.items()}
+    dextac = policies["dextac_act"]
+
     def train_step(name):
         policy = policies[name]
         policy.train()
@@ -117,10 +141,7 @@ def run_policy_bench(options: PolicyBenchOptions) -> dict:
         optimizers[name].step()
         return time.perf_counter() - t0, time.process_time() - c0
 
-    dextac = policies["dextac_act"]
-
     def infer(name):
-        # "dextac_act_eager": the same policy and frozen copy without torch.compile.
         policy = policies.get(name, dextac)
         policy.eval()
         if policy is dextac:
@@ -132,10 +153,9 @@ def run_policy_bench(options: PolicyBenchOptions) -> dict:
     infer_names = [*policies, "dextac_act_eager"]
     train_s = {n: [] for n in policies}
     infer_s = {n: [] for n in infer_names}
-    load_before = os.getloadavg()[0]
     for name in policies:  # warm-up: oneDNN primitives, the fast inference copy
         train_step(name)
-    warmup_s = {name: infer(name)[0] for name in infer_names}  # dextac_act's includes its compile
+    warmup_s = {name: infer(name)[0] for name in infer_names}
     # Step by step alternation: bursts of load from other jobs then hit all policies alike.
     for _ in range(options.rounds * options.train_steps):
         for name in policies:
@@ -143,37 +163,25 @@ def run_policy_bench(options: PolicyBenchOptions) -> dict:
     for _ in range(options.rounds * options.infer_iters):
         for name in infer_names:
             infer_s[name].append(infer(name))
-    load_after = os.getloadavg()[0]
+    return train_s, infer_s, warmup_s
 
-    # Accuracy of the inference levers (conv+BN folding, bf16, channels-last, compile) on the same
-    # weights, against the float32 network.
-    dextac.eval()
-    dextac.config.compile_inference = True
-    fast_chunk = dextac.predict_action_chunk(obs)
-    dextac.config.compile_inference = False
-    eager_chunk = dextac.predict_action_chunk(obs)
-    dextac.config.fast_inference = False
-    ref_chunk = dextac.predict_action_chunk(obs)
-    dextac.config.fast_inference = True
-    dextac.config.compile_inference = True
 
-    res: dict = {
-        "policy.setup": f"{n_cam} cameras {hw[0]}x{hw[1]}, batch {bs}, dim_model {options.dim_model}, "
-        f"chunk {chunk}, torch threads {torch.get_num_threads()}",
-    }
-    for name in policies:
-        wall = [w for w, _ in train_s[name]]
-        cpu = [c for _, c in train_s[name]]
-        res[f"policy.{name}.train_samples_per_s"] = bs / statistics.median(wall)
-        res[f"policy.{name}.train_samples_per_s_best"] = bs / min(wall)
-        res[f"policy.{name}.train_samples_per_cpu_s"] = bs / statistics.median(cpu)
-    for name in infer_names:
-        wall = [w for w, _ in infer_s[name]]
-        cpu = [c for _, c in infer_s[name]]
+def _rates(train_s: dict, infer_s: dict, batch_size: int) -> dict:
+    """Medians and bests of the timings, and dextac_act's ratios against stock ACT (> 1: dextac_act faster;
+    training as samples/s ours / theirs, chunks as ms theirs / ours)."""
+    res: dict = {}
+    for name, runs in train_s.items():
+        wall = [w for w, _ in runs]
+        cpu = [c for _, c in runs]
+        res[f"policy.{name}.train_samples_per_s"] = batch_size / statistics.median(wall)
+        res[f"policy.{name}.train_samples_per_s_best"] = batch_size / min(wall)
+        res[f"policy.{name}.train_samples_per_cpu_s"] = batch_size / statistics.median(cpu)
+    for name, runs in infer_s.items():
+        wall = [w for w, _ in runs]
+        cpu = [c for _, c in runs]
         res[f"policy.{name}.chunk_ms_batch1"] = 1000 * statistics.median(wall)
         res[f"policy.{name}.chunk_ms_batch1_min"] = 1000 * min(wall)
         res[f"policy.{name}.chunk_cpu_ms_batch1"] = 1000 * statistics.median(cpu)
-    # Ratios > 1 mean dextac_act is faster: training as samples/s ours / theirs, chunks as ms theirs / ours.
     ratios = {
         "train_speedup_vs_act": ("train_samples_per_s", True),
         "train_speedup_vs_act_cpu_time": ("train_samples_per_cpu_s", True),
@@ -188,14 +196,25 @@ def run_policy_bench(options: PolicyBenchOptions) -> dict:
     res["policy.chunk_speedup_vs_act_eager"] = (
         res["policy.stock_act.chunk_ms_batch1"] / res["policy.dextac_act_eager.chunk_ms_batch1"]
     )
-    res["policy.dextac_act.first_chunk_s_incl_compile"] = warmup_s["dextac_act"]
-    res["policy.load_avg_1min_before_after"] = f"{load_before:.2f} / {load_after:.2f}"
-    res["policy.fast_inference_max_abs_dev_normalized"] = float((fast_chunk - ref_chunk).abs().max())
-    res["policy.eager_fast_inference_max_abs_dev_normalized"] = float((eager_chunk - ref_chunk).abs().max())
-    res.update(_ceiling(policies, train_batch, obs, res))
-    res["policy.target_train_3x_met"] = bool(res["policy.train_speedup_vs_act"] >= TARGET_TRAIN_SPEEDUP)
-    res["policy.target_chunk_20ms_met"] = bool(res["policy.dextac_act.chunk_ms_batch1"] <= TARGET_CHUNK_MS)
     return res
+
+
+def _inference_deviation(dextac, obs: dict) -> dict:
+    """Accuracy of the inference levers (conv+BN folding, bf16, channels-last, compile) on the same weights:
+    the largest deviation of the fast chunk, compiled and eager, from the float32 network's, normalized units."""
+    dextac.eval()
+    dextac.config.compile_inference = True
+    fast_chunk = dextac.predict_action_chunk(obs)
+    dextac.config.compile_inference = False
+    eager_chunk = dextac.predict_action_chunk(obs)
+    dextac.config.fast_inference = False
+    ref_chunk = dextac.predict_action_chunk(obs)
+    dextac.config.fast_inference = True
+    dextac.config.compile_inference = True
+    return {
+        "policy.fast_inference_max_abs_dev_normalized": float((fast_chunk - ref_chunk).abs().max()),
+        "policy.eager_fast_inference_max_abs_dev_normalized": float((eager_chunk - ref_chunk).abs().max()),
+    }
 
 
 def _ceiling(policies, train_batch, obs, res: dict) -> dict:

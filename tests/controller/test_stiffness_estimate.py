@@ -68,7 +68,9 @@ def test_estimate_cli_on_the_simulated_hand(tmp_path, capsys):
     out = tmp_path / "k.json"
     assert estimate_stiffness.main(["--sizes=[30]", "--seeds=1", "--first_seed=1", "--workers=1", f"--json={out}"]) == 0
     body = json.loads(out.read_text())
-    assert body["seeds"] == [1] and all(s is not None and 0.2 < s < 2.0 for s in body["runs"][0]["scale"])
+    # docs/physics.md publishes the single runs' range, 0.52-1.37 (seed 1 at 30 mL: 1.113 / 0.605 / 0.567);
+    # 5 % margin either side.
+    assert body["seeds"] == [1] and all(s is not None and 0.49 < s < 1.44 for s in body["runs"][0]["scale"])
     # Seed 1's index finger stalls 29 control steps (1 s) on the current physics, the others 300+; a scalar
     # least-squares fit needs far fewer.
     assert all(n >= 20 for n in body["runs"][0]["samples"])

@@ -65,8 +65,8 @@ class DextacActConfig(ACTConfig):
 
     Ablations (one yaml each in ``configs/policy/``):
       - full DexTac: defaults;
-      - ``use_cop_correction=False`` ("w/o CoP"): same network and inputs, the controller skips the CoP
-        correction (the flag travels with the checkpoint for the deployment code to read);
+      - ``use_cop_correction=False`` ("w/o CoP"): same network and inputs, deployed with the controller's
+        ``force`` mode (``--env.controller.mode`` / ``--robot.controller.mode``; the flag only records it);
       - ``use_tactile=False`` ("w/o Tactile"): RGB and joints only, no force/CoP correction downstream;
       - ``use_rgb=False`` (purely tactile experiment): tactile images and joints only.
 
@@ -76,8 +76,10 @@ class DextacActConfig(ACTConfig):
         use_tactile: read the six tactile images ``<finger>_tactile_<left|right>``.
         state_includes_force_cop: also feed the measured forces/CoPs of ``observation.state`` to the
             network (the paper feeds joint angles only; needs ``use_tactile``).
-        use_force_correction / use_cop_correction: whether the downstream tactile controller applies
-            the predicted F_d / C_d. They do not change training.
+        use_force_correction / use_cop_correction: the controller mode the checkpoint is meant for, as a
+            record only: they change neither training nor deployment, whose mode is the env's or the
+            robot's ``controller.mode``. (They stay because the policy YAMLs set them, and those files'
+            text is part of every trained network's configuration hash in lerobot-dextac-experiments.)
         delta_q_actions: train on Δq = q_action - q_t for the joint part (the paper's action).
         action_scale: "group" pools the normalization scale of each action group (Δq, F, CoP) over
             its dims, so a finger that rarely touches does not get a near-zero std; "per_dim" is

@@ -61,7 +61,9 @@ def plan_suite(suite: str, scale_name: str, out: Path, workers: int = 1, device:
         wanted += [ab.evals[(p.key, size)] for size in sp.table_sizes()]
     if suite in ("robustness", "all"):
         sp.robustness = robustness_stages(plan, ab)
-        wanted += list(sp.robustness.values())
+        # Axis by axis, DexTac's and w/o CoP's points first (their gap is what the curves are for), then w/o
+        # Tactile's: a run stopped part way has the comparison that matters most.
+        wanted += [st for _, st in sorted(sp.robustness.items(), key=lambda kv: kv[0][1] == "no_tactile")]
     if suite in ("data_efficiency", "all"):
         extra, sp.data_efficiency = data_efficiency_stages(plan, ab)
         wanted += extra + list(sp.data_efficiency.values())

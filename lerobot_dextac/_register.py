@@ -18,3 +18,12 @@ for _name in _CONFIG_MODULES:
         importlib.import_module(_name)
     except Exception as err:  # noqa: BLE001  (report every failure, register what we can)
         logging.getLogger(__name__).error("lerobot_dextac: cannot register %s: %r", _name, err)
+
+
+
+# Stock lerobot-rollout imports LeRobot's rollout before the plugins: wrap its build_rollout_context for
+# gex_dextac / dextac_act (lerobot_compat/rollout.py). Nothing is imported unless LeRobot's rollout already is;
+# the robot's and the policy's configs do the same when parsed (in-process callers that imported us first).
+from lerobot_dextac.lerobot_compat.rollout import install_rollout_support  # noqa: E402
+
+install_rollout_support()

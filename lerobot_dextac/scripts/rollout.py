@@ -1,8 +1,9 @@
 """``lerobot-dextac-rollout``: run a trained policy on the GX11 hand (simulated by default) through the
 tactile controller, episode by episode, and optionally record what happened.
 
-Why not ``lerobot-rollout``: it routes only ``.pos``/``.vel`` features to and from the policy, so the
-force and CoP parts of the DexTac action would be dropped. This script uses LeRobot's own pieces
+Stock ``lerobot-rollout`` routes only ``.pos``/``.vel`` features to and from the policy; with the plugin
+installed (``lerobot_compat/rollout.py``) its base and episodic strategies run dextac_act with all 20 channels
+too, but RTC and DAgger are refused there, and it knows no sim seeds or outcomes. This script uses LeRobot's own pieces
 instead (robot and policy factories, the policy's saved processors, ``predict_action``,
 ``build_dataset_frame``, ``make_robot_action``, ``LeRobotDataset``) and keeps all 20 action channels.
 

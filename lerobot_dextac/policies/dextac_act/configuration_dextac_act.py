@@ -147,6 +147,9 @@ class DextacActConfig(ACTConfig):
 
     def __post_init__(self):
         super().__post_init__()
+        from lerobot_dextac.lerobot_compat.rollout import install_rollout_support
+
+        install_rollout_support()  # stock lerobot-rollout, if loaded after the plugin (idempotent, 10 ms)
         if not (self.use_rgb or self.use_tactile):
             raise ValueError("dextac_act needs at least one camera: use_rgb and use_tactile are both False.")
         if self.state_includes_force_cop and not self.use_tactile:

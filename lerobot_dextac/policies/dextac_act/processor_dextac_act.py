@@ -228,6 +228,9 @@ class DextacAbsoluteJointActionsStep(AbsoluteActionsProcessorStep):
     episode. LeRobot's own step re-anchors every tick, which makes the targets drift through a chunk.
     """
 
+    # Read by lerobot_compat/rollout.py: the anchor belongs to a chunk, so LeRobot's refusal of relative actions
+    # under sync inference (its own step re-anchors every tick) does not apply. A class attribute, not saved.
+    anchors_per_chunk = True
     # Stored only by postprocessors saved before chunk ids (they anchored by counting ticks, which leaks
     # across lerobot-eval episodes); such a checkpoint is refused with a message, never run.
     chunk_period: int | None = None

@@ -83,6 +83,9 @@ class GexDextacConfig(RobotConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        from lerobot_dextac.lerobot_compat.rollout import install_rollout_support
+
+        install_rollout_support()  # stock lerobot-rollout, if loaded after the plugin (idempotent, 10 ms)
         if self.backend not in BACKENDS:
             raise ValueError(f"unknown gex_dextac backend {self.backend!r}; allowed: {list(BACKENDS)}")
         if self.mode not in MODES:

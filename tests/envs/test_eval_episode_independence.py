@@ -17,14 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from dextac_policy_helpers import IMAGE_HW
 
 pytestmark = pytest.mark.slow
 
-IMAGE_HW = (48, 64)
 EPISODE_S = 2.0
-TINY = dict(dim_model=32, n_heads=2, dim_feedforward=64, n_encoder_layers=1, n_vae_encoder_layers=1,
-            latent_dim=8, chunk_size=8, n_action_steps=8, image_hw=IMAGE_HW, pretrained_backbone_weights=None,
-            device="cpu", compile_inference=False)
 
 
 # A batch of 2 runs the network's kernels on other shapes than a batch of 1: bf16 inference then differs
@@ -66,33 +63,9 @@ def assert_same_episode(got: dict, want: dict, what: str) -> None:
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory):
     """A tiny dextac_act trained for 20 steps on a synthetic dataset, saved as lerobot-train saves it."""
-    from lerobot.datasets.factory import resolve_delta_timestamps
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from dextac_policy_helpers import save_tiny_checkpoint
 
-    from lerobot_dextac.policies.dextac_act import DextacActConfig
-    from lerobot_dextac.policies.dextac_act.synthetic import make_synthetic_dextac_dataset
-
-    root = tmp_path_factory.mktemp("independence")
-    ds = make_synthetic_dextac_dataset(root / "ds", image_hw=IMAGE_HW)
-    torch.manual_seed(0)
-    cfg = DextacActConfig(**TINY)
-    policy = make_policy(cfg, ds_meta=ds.meta)
-    pre, post = make_pre_post_processors(cfg, dataset_stats=ds.meta.stats)
-    data = LeRobotDataset(ds.repo_id, root=ds.root, delta_timestamps=resolve_delta_timestamps(cfg, ds.meta))
-    loader = torch.utils.data.DataLoader(data, batch_size=4, shuffle=True, generator=torch.Generator().manual_seed(0))
-    opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
-    policy.train()
-    for _, batch in zip(range(20), loader, strict=False):
-        loss, _ = policy.forward(pre(batch))
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    out = root / "pretrained_model"
-    policy.save_pretrained(out)
-    pre.save_pretrained(out)
-    post.save_pretrained(out)
-    return out
+    return save_tiny_checkpoint(tmp_path_factory.mktemp("independence"), train_steps=20)
 
 
 def _eval(checkpoint: Path, out: Path, mode: str, first_seed: int, n_episodes: int, batch_size: int) -> dict:

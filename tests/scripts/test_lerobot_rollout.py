@@ -9,11 +9,8 @@ import sys
 import numpy as np
 import pytest
 import torch
+from dextac_policy_helpers import IMAGE_HW, TINY
 
-IMAGE_HW = (48, 64)
-TINY = dict(dim_model=32, n_heads=2, dim_feedforward=64, n_encoder_layers=1, n_vae_encoder_layers=1,
-            latent_dim=8, chunk_size=8, n_action_steps=8, image_hw=IMAGE_HW, pretrained_backbone_weights=None,
-            device="cpu", compile_inference=False)
 ROBOT = ["--robot.type=gex_dextac", "--robot.mode=deployment", "--robot.controller.mode=force_cop",
          f"--robot.fixed_camera_hw=[{IMAGE_HW[0]},{IMAGE_HW[1]}]", f"--robot.tactile_hw=[{IMAGE_HW[0]},{IMAGE_HW[1]}]",
          "--device=cpu", "--play_sounds=false"]
@@ -95,22 +92,9 @@ def test_chunk_anchored_view_passes_the_sync_check_and_gives_the_same_actions():
 @pytest.fixture(scope="module")
 def tiny_checkpoint(tmp_path_factory):
     """An untrained tiny dextac_act on the synthetic dataset, saved as lerobot-train saves it."""
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from dextac_policy_helpers import save_tiny_checkpoint
 
-    from lerobot_dextac.policies.dextac_act import DextacActConfig
-    from lerobot_dextac.policies.dextac_act.synthetic import make_synthetic_dextac_dataset
-
-    root = tmp_path_factory.mktemp("rollout_ckpt")
-    ds = make_synthetic_dextac_dataset(root / "ds", image_hw=IMAGE_HW)
-    torch.manual_seed(0)
-    cfg = DextacActConfig(**TINY)
-    policy = make_policy(cfg, ds_meta=ds.meta)
-    pre, post = make_pre_post_processors(cfg, dataset_stats=ds.meta.stats)
-    out = root / "pretrained_model"
-    policy.save_pretrained(out)
-    pre.save_pretrained(out)
-    post.save_pretrained(out)
-    return out
+    return save_tiny_checkpoint(tmp_path_factory.mktemp("rollout_ckpt"))
 
 
 @pytest.mark.slow

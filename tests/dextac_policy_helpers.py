@@ -1,4 +1,4 @@
-"""Shared helpers of the dextac_act tests."""
+"""Shared helpers of the dextac_act tests: a tiny network, its batches and a saved tiny checkpoint."""
 
 from __future__ import annotations
 
@@ -50,3 +50,28 @@ def first_batch(dataset, cfg, batch_size=4, shuffle=False, seed=0):
         generator=torch.Generator().manual_seed(seed),
     )
     return next(iter(loader))
+
+
+def save_tiny_checkpoint(root, train_steps: int = 0, seed: int = 0):
+    """A TINY dextac_act on a synthetic dataset under ``root``, trained ``train_steps`` steps at batch 4 (0:
+    untrained), saved as lerobot-train saves it; returns its ``pretrained_model`` folder."""
+    from lerobot_dextac.policies.dextac_act.synthetic import make_synthetic_dextac_dataset
+
+    ds = make_synthetic_dextac_dataset(root / "ds", image_hw=IMAGE_HW)
+    torch.manual_seed(seed)
+    policy, pre, post = build(ds)
+    if train_steps:
+        loader = torch.utils.data.DataLoader(training_dataset(ds, policy.config), batch_size=4, shuffle=True,
+                                             generator=torch.Generator().manual_seed(seed))
+        opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
+        policy.train()
+        for _, batch in zip(range(train_steps), loader, strict=False):
+            loss, _ = policy.forward(pre(batch))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    out = root / "pretrained_model"
+    policy.save_pretrained(out)
+    pre.save_pretrained(out)
+    post.save_pretrained(out)
+    return out

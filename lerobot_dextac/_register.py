@@ -27,3 +27,9 @@ for _name in _CONFIG_MODULES:
 from lerobot_dextac.lerobot_compat.rollout import install_rollout_support  # noqa: E402
 
 install_rollout_support()
+
+# Stock lerobot-record imports its script before the plugins: let the robot's array features (marker clouds)
+# through its feature folding and frame building (lerobot_compat/recording.py); nothing if it is not loaded.
+from lerobot_dextac.lerobot_compat.recording import install_record_array_features  # noqa: E402
+
+install_record_array_features()

@@ -81,7 +81,7 @@ def teaching_rig(size_ml: int, seed: int, start: str, image_hw: tuple[int, int])
     world_id = f"demos-{uuid.uuid4().hex[:8]}"
     robot = GexDextac(GexDextacConfig(world_id=world_id, syringe_ml=size_ml, seed=seed, start=start,
                                       fixed_camera_hw=image_hw, tactile_hw=image_hw, mode="teaching",
-                                      log_markers=False))  # the clouds go straight into the dataset
+                                      dataset_markers=False, log_markers=False))  # the clouds: written below
     return robot, GexKinesthetic(GexKinestheticConfig(world_id=world_id))
 
 

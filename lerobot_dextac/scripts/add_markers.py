@@ -1,10 +1,12 @@
 """``lerobot-dextac-add-markers --root=ROOT``: add the three (415, 3) marker clouds to a dataset recorded
 with stock ``lerobot-record --robot.type=gex_dextac`` (sim or real), from the marker logs the robot wrote.
 
-LeRobot 0.6.1 stores only scalar and camera features from a robot, so the robot logs its clouds per
-observation (``--robot.log_markers``, default on, folder ``--robot.marker_log_dir``, default
-``$HF_LEROBOT_HOME/marker_logs/gex_dextac/``); this one command joins them in. Idempotent; the dataset is
-unchanged if any episode is missing from the logs. See :mod:`lerobot_dextac.datasets.markers_from_log`.
+``lerobot-record`` writes the clouds itself (``--robot.dataset_markers``, default on); this is for a dataset
+recorded without them (``--robot.dataset_markers=false``, or before): the robot then logs its clouds per
+observation (``--robot.log_markers``, on by default when the dataset lacks them; folder
+``--robot.marker_log_dir``, default ``$HF_LEROBOT_HOME/marker_logs/gex_dextac/``) and this command joins them
+in. Idempotent; the dataset is unchanged if any episode is missing from the logs.
+See :mod:`lerobot_dextac.datasets.markers_from_log`.
 
 Example: lerobot-dextac-add-markers --root=data/rec_30ml --logs='[/mnt/logs/gex_dextac]' --check=false
 """

@@ -172,7 +172,7 @@ def test_lerobot_record_cli_two_episodes(tmp_path):
            f"--dataset.root={root}", "--dataset.num_episodes=2", "--dataset.single_task=Inject the 30 mL syringe",
            "--dataset.push_to_hub=false", "--dataset.episode_time_s=1.5", "--dataset.reset_time_s=0.3",
            "--play_sounds=false", f"--robot.fixed_camera_hw=[{HW[0]},{HW[1]}]", f"--robot.tactile_hw=[{HW[0]},{HW[1]}]",
-           f"--robot.marker_log_dir={tmp_path / 'marker_logs'}"]
+           f"--robot.marker_log_dir={tmp_path / 'marker_logs'}", "--robot.dataset_markers=false"]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env={**os.environ, "MUJOCO_GL": "egl"})
     elapsed = time.perf_counter() - t0
@@ -213,6 +213,61 @@ def test_lerobot_record_cli_two_episodes(tmp_path):
     for f in FINGERS:
         assert item[marker_cloud_key(f)].shape == (415, 3) and item[marker_valid_key(f)].shape == (415,)
         assert np.isfinite(item[marker_cloud_key(f)].numpy()).all()
+    # The filled dataset has the robot's default features (clouds declared): --resume=true adds an episode
+    # that gets its clouds from lerobot-record itself; a second add-markers finds nothing to add.
+    resume = [c for c in cmd if not c.startswith(("--dataset.num_episodes", "--robot.dataset_markers"))]
+    proc = subprocess.run([*resume, "--dataset.num_episodes=1", "--resume=true"], capture_output=True, text=True,
+                          timeout=240, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    add = subprocess.run([str(BIN / "lerobot-dextac-add-markers"), f"--root={root}",
+                          f"--logs=[{tmp_path / 'marker_logs'}]"], capture_output=True, text=True, timeout=240)
+    assert add.returncode == 0 and not json.loads(add.stdout)["added"], add.stdout + add.stderr[-3000:]
+    _assert_clouds_in_every_episode(root, 3)
+
+
+def _assert_clouds_in_every_episode(root, episodes: int) -> None:
+    from lerobot.datasets import LeRobotDataset
+
+    from lerobot_dextac.datasets.markers_from_log import marker_consistency
+    from lerobot_dextac.datasets.schema import BIOTIP_META
+
+    ds = LeRobotDataset("local/dextac_30ml", root=root)
+    assert ds.meta.total_episodes == episodes and (root / BIOTIP_META).is_file()
+    cols = ["episode_index", *(marker_valid_key(f) for f in FINGERS), *(marker_cloud_key(f) for f in FINGERS)]
+    tab = ds.hf_dataset.select_columns(cols).with_format("numpy")
+    ep = np.asarray(tab["episode_index"])
+    for e in range(episodes):
+        rows = np.flatnonzero(ep == e)
+        assert len(rows) >= 5, (e, len(rows))  # a loaded machine runs the loop slower than 30 Hz
+        for f in FINGERS:
+            assert np.asarray(tab[marker_valid_key(f)])[rows].mean() > 0.9, (e, f)  # tracked, not zero-filled
+    # Force and CoP recomputed from the stored clouds equal the stored state, frame by frame.
+    report = marker_consistency(root, "local/dextac_30ml")
+    assert report["ok"], report
+
+
+@pytest.mark.slow
+def test_lerobot_record_cli_writes_marker_clouds_and_resumes(tmp_path):
+    """Stock lerobot-record writes the three clouds itself (no second step), with the reference clouds in
+    meta/dextac_biotip.json; --resume=true adds an episode with its clouds."""
+    exe = shutil.which("lerobot-record", path=str(BIN))
+    root = tmp_path / "rec"
+    cmd = [exe, "--robot.type=gex_dextac", "--teleop.type=gex_kinesthetic", "--dataset.repo_id=local/dextac_30ml",
+           f"--dataset.root={root}", "--dataset.single_task=Inject the 30 mL syringe", "--dataset.push_to_hub=false",
+           "--dataset.episode_time_s=3", "--dataset.reset_time_s=0.3", "--play_sounds=false",
+           f"--robot.fixed_camera_hw=[{HW[0]},{HW[1]}]", f"--robot.tactile_hw=[{HW[0]},{HW[1]}]",
+           "--robot.log_markers=false", "--dataset.num_episodes=1"]
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    from lerobot_dextac.datasets import schema
+
+    info = json.loads((root / "meta" / "info.json").read_text())
+    assert schema.schema_differences(info["features"], schema.dataset_features(HW, HW, use_videos=True)) == []
+    _assert_clouds_in_every_episode(root, 1)
+    proc = subprocess.run([*cmd, "--resume=true"], capture_output=True, text=True, timeout=240, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    _assert_clouds_in_every_episode(root, 2)
 
 
 def test_record_in_process_sensor_failure_keeps_saved_episode(tmp_path, monkeypatch):

@@ -54,10 +54,14 @@ class GexDextacConfig(RobotConfig):
     # out by repeating its last good frame (0.5 s at 30 Hz) before a SensorFault stops the hand.
     max_held_sensor_frames: int = 15
 
-    # ---- marker clouds: lerobot-record cannot store the three (415, 3) clouds (LeRobot takes every
-    # tuple-shaped feature for a camera), so the robot logs them per observation and
-    # `lerobot-dextac-add-markers --root=ROOT` adds them to the recorded dataset (see marker_log.py).
-    log_markers: bool = True
+    # ---- marker clouds: declare the three (415, 3) clouds, their masks and the CoP flags as observation
+    # features (the demos' layout), so lerobot-record writes them itself (through the reach
+    # lerobot_compat.install_record_array_features). False: the features of a dataset recorded before, or
+    # without them (resume one with false; `lerobot-dextac-add-markers --root=ROOT` adds them from the log).
+    dataset_markers: bool = True
+    # Also log every observation's clouds beside the recording (see marker_log.py), for add-markers; about
+    # 15 kB per frame. None: only when dataset_markers is false (the dataset then lacks the clouds).
+    log_markers: bool | None = None
     # Folder of the marker logs; None: $HF_LEROBOT_HOME/marker_logs/gex_dextac/<id>.
     marker_log_dir: str | None = None
     # With lerobot-record --display_data=true (rerun): also show each fingertip's 3-D marker cloud, coloured
@@ -86,6 +90,11 @@ class GexDextacConfig(RobotConfig):
         from lerobot_dextac.lerobot_compat.rollout import install_rollout_support
 
         install_rollout_support()  # stock lerobot-rollout, if loaded after the plugin (idempotent, 10 ms)
+        from lerobot_dextac.lerobot_compat.recording import install_record_array_features
+
+        install_record_array_features()  # stock lerobot-record, if loaded (idempotent)
+        if self.log_markers is None:
+            self.log_markers = not self.dataset_markers
         if self.backend not in BACKENDS:
             raise ValueError(f"unknown gex_dextac backend {self.backend!r}; allowed: {list(BACKENDS)}")
         if self.mode not in MODES:

@@ -72,6 +72,11 @@ class GexDextac(Robot):
         self._hold: SensorHold | None = None  # built at connect (a fresh count per connection)
         self._marker_log = None  # MarkerLogWriter of this connection (log_markers)
         self._references: dict = {}  # finger -> reference cloud P_i(0), mm (the displays colour by displacement)
+        self._tactile_params: dict = {}  # the backend's tactile_parameters() at connect
+        if config.dataset_markers:  # lerobot-record is loaded (and its reach needed) by the time it builds a robot
+            from lerobot_dextac.lerobot_compat.recording import install_record_array_features
+
+            install_record_array_features()
         self._display_layout_sent = False
 
     # ------------------------------------------------------------------ features
@@ -86,9 +91,22 @@ class GexDextac(Robot):
             shapes[name] = (int(cam.height), int(cam.width), 3)
         return shapes
 
+    @cached_property
+    def _marker_specs(self) -> dict:
+        """Robot feature -> dataset feature spec of the clouds, masks and CoP flags (``dataset_markers``);
+        their dataset keys are ``observation.<feature>``, as in the demos (``datasets.schema.marker_features``)."""
+        if not self.config.dataset_markers:
+            return {}
+        from lerobot_dextac.datasets.schema import marker_features
+
+        return {k.removeprefix("observation."): v for k, v in marker_features().items()}
+
     @property
     def observation_features(self) -> dict:
-        return {**{k: float for k in STATE_KEYS}, **self._camera_shapes}
+        """Scalars (``float``), cameras ((H, W, 3)) and, with ``dataset_markers``, the marker arrays as dataset
+        feature specs (dicts): lerobot-record stores those through ``lerobot_compat.install_record_array_features``;
+        LeRobot's own ``hw_to_dataset_features`` elsewhere leaves them out."""
+        return {**{k: float for k in STATE_KEYS}, **self._camera_shapes, **self._marker_specs}
 
     @property
     def action_features(self) -> dict:
@@ -128,9 +146,14 @@ class GexDextac(Robot):
         params = self.backend.tactile_parameters() if hasattr(self.backend, "tactile_parameters") else {}
         refs = params.get("reference_mm", {})  # the sensor's P_i(0); today's dome where it reports none
         self._references = {f: np.asarray(refs[f]) if f in refs else dome_markers() for f in FINGERS}
+        self._tactile_params = params
         self._display_layout_sent = False
         if self.config.log_markers:
             self._open_marker_log(params)
+        if self._marker_specs:
+            from lerobot_dextac.lerobot_compat.recording import on_record_dataset
+
+            on_record_dataset(id(self), self._on_record_dataset)
         self.world.extra["max_held_sensor_frames"] = self.config.max_held_sensor_frames  # the teleop's reads too
         try:
             self._connect_extra_cameras()
@@ -213,7 +236,47 @@ class GexDextac(Robot):
         logger.info("%s: marker clouds logged to %s (add them to a recorded dataset with "
                     "`lerobot-dextac-add-markers --root=ROOT%s`)", self, self._marker_log.rows_path, logs)
 
+    def _on_record_dataset(self, dataset) -> None:
+        """lerobot-record's dataset, before its first episode: write the session's tactile parameters (the
+        reference clouds P_i(0) the stored clouds are displacements from) to ``meta/dextac_biotip.json``, or, on
+        ``--resume=true``, check that the dataset's are this hand's (ValueError naming the difference)."""
+        from pathlib import Path
+
+        from lerobot_dextac.datasets.schema import read_biotip_meta, write_biotip_meta
+        from lerobot_dextac.tactile import biotip
+
+        if not all(f"observation.{k}" in dataset.meta.features for k in self._marker_specs):
+            return
+        root = Path(dataset.root)
+        p = self._tactile_params
+        ours = {"reference_mm": self._references,
+                "force_gain_n_per_mm": p.get("force_gain_n_per_mm", biotip.FORCE_GAIN_N_PER_MM),
+                "press_threshold_mm": p.get("press_threshold_mm", biotip.PRESS_THRESHOLD_MM),
+                "min_contact_markers": p.get("min_contact_markers"), "cop_min_force_n": p.get("cop_min_force_n")}
+        theirs = read_biotip_meta(root)
+        if theirs is None:
+            write_biotip_meta(root, **ours)
+            return
+        diffs = []
+        for f in FINGERS:
+            a, b = theirs["reference_markers_mm"].get(f), np.asarray(ours["reference_mm"][f], np.float64)
+            if a is not None and (a.shape != b.shape or not np.allclose(a, b, atol=2e-6, rtol=0, equal_nan=True)):
+                gap = np.nanmax(np.abs(a - b)) if a.shape == b.shape else float("nan")
+                diffs.append(f"{f} reference cloud {a.shape} differs (up to {gap:.6f} mm)")
+        for k in ("force_gain_n_per_mm", "press_threshold_mm"):
+            a, b = theirs.get(k), ours[k]
+            same = (a == b) if isinstance(a, dict) or isinstance(b, dict) else np.isclose(float(a), float(b))
+            if not same:
+                diffs.append(f"{k} {a!r} in the dataset, {b!r} on this hand")
+        if diffs:
+            raise ValueError(f"{root / 'meta' / 'dextac_biotip.json'}: the dataset's marker clouds were recorded with "
+                             f"other tactile parameters than this hand's: {'; '.join(diffs)}. Its clouds would not "
+                             "decode against one reference; record into a new --dataset.root (nothing was written)")
+
     def disconnect(self) -> None:
+        from lerobot_dextac.lerobot_compat.recording import on_record_dataset
+
+        on_record_dataset(id(self), None)
         if self._marker_log is not None:
             self._marker_log.close()
             self._marker_log = None
@@ -284,6 +347,15 @@ class GexDextac(Robot):
         if self._marker_log is not None:
             self._marker_log.append(np.array([obs[k] for k in STATE_KEYS], dtype=np.float32),
                                     {f: state.fingertips[f].markers_mm for f in FINGERS})
+        if self._marker_specs:  # the dataset's layout (datasets.schema): int16 10 um steps from P_i(0), masks, flags
+            from lerobot_dextac.datasets.schema import cop_valid_flags, encode_marker_cloud
+            from lerobot_dextac.features import COP_VALID_KEY, marker_cloud_key, marker_valid_key
+
+            for f in FINGERS:
+                steps, valid = encode_marker_cloud(state.fingertips[f].markers_mm, self._references[f])
+                obs[marker_cloud_key(f).removeprefix("observation.")] = steps
+                obs[marker_valid_key(f).removeprefix("observation.")] = valid
+            obs[COP_VALID_KEY.removeprefix("observation.")] = cop_valid_flags([obs[k] for k in STATE_KEYS])
         if self.config.display_markers and "rerun" in sys.modules:  # rerun is imported by --display_data
             self._display_tactile(state)
         return {k: obs[k] for k in self.observation_features}

@@ -60,18 +60,24 @@ def save_tiny_checkpoint(root, train_steps: int = 0, seed: int = 0):
     ds = make_synthetic_dextac_dataset(root / "ds", image_hw=IMAGE_HW)
     torch.manual_seed(seed)
     policy, pre, post = build(ds)
-    if train_steps:
-        loader = torch.utils.data.DataLoader(training_dataset(ds, policy.config), batch_size=4, shuffle=True,
-                                             generator=torch.Generator().manual_seed(seed))
-        opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
-        policy.train()
-        for _, batch in zip(range(train_steps), loader, strict=False):
-            loss, _ = policy.forward(pre(batch))
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
+    train(policy, pre, ds, train_steps, seed)
     out = root / "pretrained_model"
     policy.save_pretrained(out)
     pre.save_pretrained(out)
     post.save_pretrained(out)
     return out
+
+
+def train(policy, pre, dataset, steps: int, seed: int = 0) -> None:
+    """``steps`` AdamW steps (lr 1e-3) on shuffled batches of 4, in the order ``seed`` gives."""
+    if steps <= 0:
+        return
+    loader = torch.utils.data.DataLoader(training_dataset(dataset, policy.config), batch_size=4, shuffle=True,
+                                         generator=torch.Generator().manual_seed(seed))
+    opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
+    policy.train()
+    for _, batch in zip(range(steps), loader, strict=False):
+        loss, _ = policy.forward(pre(batch))
+        opt.zero_grad()
+        loss.backward()
+        opt.step()

@@ -29,31 +29,11 @@ def test_demonstrations_are_bit_identical_per_seed(tmp_path):
 
 
 def _train(dataset, steps: int, seed: int) -> dict[str, torch.Tensor]:
-    from lerobot.datasets.factory import resolve_delta_timestamps
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
-
-    from lerobot_dextac.policies.dextac_act import DextacActConfig
+    from dextac_policy_helpers import build, train
 
     torch.manual_seed(seed)
-    cfg = DextacActConfig(dim_model=32, n_heads=2, dim_feedforward=64, n_encoder_layers=1, n_vae_encoder_layers=1,
-                          latent_dim=8, chunk_size=8, n_action_steps=8, image_hw=HW,
-                          pretrained_backbone_weights=None, device="cpu", compile_inference=False)
-    policy = make_policy(cfg, ds_meta=dataset.meta)
-    pre, _ = make_pre_post_processors(cfg, dataset_stats=dataset.meta.stats)
-    data = LeRobotDataset(
-        dataset.repo_id, root=dataset.root, delta_timestamps=resolve_delta_timestamps(cfg, dataset.meta)
-    )
-    loader = torch.utils.data.DataLoader(
-        data, batch_size=4, shuffle=True, generator=torch.Generator().manual_seed(seed)
-    )
-    opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
-    policy.train()
-    for _, batch in zip(range(steps), loader, strict=False):
-        loss, _ = policy.forward(pre(batch))
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+    policy, pre, _ = build(dataset, image_hw=HW)
+    train(policy, pre, dataset, steps, seed)
     return {k: v.detach().clone() for k, v in policy.state_dict().items()}
 
 

@@ -124,6 +124,9 @@ def robustness_table(axis: Axis, results, values) -> list[str]:
     for v in values:
         cells, versions = [], set()
         for p in POLICIES:
+            if (axis.key, p.key, v) not in results:  # a run part way: this policy's eval has not finished
+                cells += ["not run", "not run"]
+                continue
             recs = results[(axis.key, p.key, v)]
             versions |= {r.get("physics_version", "") for r in recs}
             n = len(recs)
@@ -146,16 +149,19 @@ def robustness_figure(axis: Axis, results, values, fig_dir) -> str:
 
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.4))
     for k, p in enumerate(POLICIES):
+        mine = [v for v in values if (axis.key, p.key, v) in results]  # a run part way: what has finished
+        if not mine:
+            continue
         for j, (what, hit) in enumerate((("success", _succeeded), ("thumb slip", thumb_slipped))):
             rates, lo, hi = [], [], []
-            for v in values:
+            for v in mine:
                 recs = results[(axis.key, p.key, v)]
                 s, n = sum(hit(r) for r in recs), len(recs)
                 a, b = wilson_interval(s, n)
                 rates.append(100.0 * s / max(n, 1))
                 lo.append(rates[-1] - 100 * a)
                 hi.append(100 * b - rates[-1])
-            x = np.asarray(values, dtype=float) + (k - 1) * 0.01 * (max(values) - min(values) or 1)
+            x = np.asarray(mine, dtype=float) + (k - 1) * 0.01 * (max(values) - min(values) or 1)
             ax[j].errorbar(x, rates, yerr=[lo, hi], marker="o", capsize=3, label=p.label)
             ax[j].set_title(f"{what} % (Wilson 95 %)", fontsize=9)
             ax[j].set_xlabel(axis.label + (f" ({axis.unit})" if axis.unit else ""), fontsize=8)
@@ -170,8 +176,8 @@ def robustness_figure(axis: Axis, results, values, fig_dir) -> str:
 
 
 def robustness_section(out, plan: Plan, points, report_dir, done: set[str] | None = None) -> list[str]:
-    """The report's robustness part: per axis its table and figure, of the values whose three policies' evals
-    have finished (``done``: the finished stage names; None: all)."""
+    """The report's robustness part: per axis its table and figure, of the values at least one policy's eval
+    has finished (``done``: the finished stage names; None: all); the rest are named as not run yet."""
     from lerobot_dextac.experiments.report import one_physics, stage_results
 
     if done is not None:
@@ -192,12 +198,13 @@ def robustness_section(out, plan: Plan, points, report_dir, done: set[str] | Non
     ]
     for axis in AXES:
         planned = list(axis.values[plan.scale_name])
-        values = [v for v in planned if all((axis.key, p.key, v) in results for p in POLICIES)]
+        values = [v for v in planned if any((axis.key, p.key, v) in results for p in POLICIES)]
         if not values:
             lines += [f"### {axis.label}", "", "Not run yet.", ""]
             continue
-        waiting = [_value_text(v) for v in planned if v not in values]
+        waiting = [f"{p.label} at {', '.join(_value_text(v) for v in missing)}" for p in POLICIES
+                   if (missing := [v for v in planned if (axis.key, p.key, v) not in results])]
         lines += [f"### {axis.label}", "", *robustness_table(axis, results, values), ""]
-        lines += [f"Not run yet: {', '.join(waiting)}.", ""] if waiting else []
+        lines += [f"Not run yet: {'; '.join(waiting)}.", ""] if waiting else []
         lines += [f"![{axis.key}]({robustness_figure(axis, results, values, report_dir)})", ""]
     return lines

@@ -200,7 +200,10 @@ def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     log = capsys.readouterr().out
     assert " running " not in log and "stages have finished" in log
     text = (out / "report.md").read_text()
-    assert "Not run yet: 10." in text and "| 10 |" not in text.split("### syringe normal")[0]
+    lateral = text.split("### syringe normal")[0]
+    assert "Not run yet: DexTac at 10." in lateral
+    row_10 = next(line for line in lateral.splitlines() if line.startswith("| 10 |"))
+    assert row_10.endswith("| not run | not run |") and row_10.count("not run") == 2  # DexTac's cells only
     assert not (out / "robust_lateral_mm_10_dextac" / "stage.json").exists()
 
     rec_path = out / "train_dextac" / "stage.json"

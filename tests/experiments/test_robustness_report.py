@@ -1,6 +1,6 @@
 """The robustness tables read success and thumb slip from the outcome records, with Wilson intervals."""
 
-from lerobot_dextac.experiments.robustness import AXES, robustness_table, thumb_slipped
+from lerobot_dextac.experiments.robustness import AXES, robustness_figure, robustness_table, thumb_slipped
 from lerobot_dextac.experiments.suite import POLICIES
 
 
@@ -29,3 +29,15 @@ def test_table_rows_count_each_point_and_name_its_physics():
     # 1 of 4: Wilson 95 % [4.6, 69.9] %; 3 of 4: [30.1, 95.4] %.
     assert moved.startswith("| 10 | v1 |") and moved.count("1/4: 25.0 % [4.6, 69.9]") == 3
     assert moved.count("3/4: 75.0 % [30.1, 95.4]") == 3
+
+
+def test_a_run_part_way_shows_each_finished_point_and_names_what_is_missing(tmp_path):
+    axis = next(a for a in AXES if a.key == "lateral_mm")
+    results = {(axis.key, p.key, 0): [_rec("success", False)] * 4 for p in POLICIES}
+    results[(axis.key, "dextac", 10)] = [_rec("partial", True)] * 4  # only DexTac's eval at 10 mm has run
+    lines = robustness_table(axis, results, [0, 10])
+    moved = lines[3]
+    assert moved.startswith("| 10 | v1 |") and moved.count("not run") == 4  # w/o Tactile's and w/o CoP's cells
+    assert moved.endswith("| 0/4: 0.0 % [0.0, 49.0] | 4/4: 100.0 % [51.0, 100.0] |")
+    assert robustness_figure(axis, results, [0, 10], tmp_path) == "fig_robust_lateral_mm.png"
+    assert (tmp_path / "fig_robust_lateral_mm.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -24,6 +24,14 @@ def check_choice(name: str, value, allowed) -> None:
         raise ValueError(f"unknown {name} {value!r}; allowed: {list(allowed)}")
 
 
+def check_sizes(sizes, where: str = " mL") -> None:
+    """ValueError naming the sizes (mL) that the simulation does not model, and the allowed ones, unless every
+    one of ``sizes`` is modelled and there is at least one; ``where`` follows the bad values in the message."""
+    bad = [s for s in sizes if s not in SYRINGE_SIZES_ML]
+    if bad or not sizes:
+        raise ValueError(f"unknown syringe size(s) {bad or list(sizes)}{where}; allowed: {list(SYRINGE_SIZES_ML)}")
+
+
 def _is_int(v) -> bool:
     return isinstance(v, numbers.Integral) and not isinstance(v, bool)
 

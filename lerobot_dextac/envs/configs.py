@@ -32,12 +32,13 @@ from lerobot_dextac.controller.config_tactile_controller import TactileControlle
 from lerobot_dextac.features import ACTION_KEYS, CAMERAS, DEFAULT_IMAGE_HW, FIXED_CAMERA, FPS, STATE_KEYS
 from lerobot_dextac.servo import ServoSettings  # stdlib only
 from lerobot_dextac.sim.marker_tracking import MarkerTrackingSettings  # light: numpy only
-from lerobot_dextac.sim.syringe import SIZES_ML, SyringePoseOffset, SyringePoseRange  # light: numpy only
+from lerobot_dextac.sim.syringe import SIZES_ML, SyringePoseOffset, SyringePoseRange  # noqa: F401 (SIZES_ML re-exported)
 from lerobot_dextac.task_settings import (  # noqa: F401 (START_MODES re-exported)
     START_MODES,
     check_choice,
     check_friction,
     check_image_hw,
+    check_sizes,
 )
 
 logger = logging.getLogger(__name__)
@@ -162,9 +163,7 @@ class DextacSyringeEnvConfig(EnvConfig):
 
     def __post_init__(self) -> None:
         sizes = self.syringe_sizes
-        bad = [s for s in sizes if s not in SIZES_ML]
-        if bad or not sizes:
-            raise ValueError(f"unknown syringe size(s) {bad or sizes!r} mL; allowed: {list(SIZES_ML)}")
+        check_sizes(sizes)
         if len(set(sizes)) != len(sizes):
             raise ValueError(f"syringe_ml lists a size twice: {sizes!r}")
         self.controller = controller_from_old_flags(self.controller, self.cop_force_direction,

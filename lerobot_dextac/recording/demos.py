@@ -43,7 +43,7 @@ from lerobot_dextac.features import (
     marker_valid_key,
 )
 from lerobot_dextac.lerobot_compat import fast_episode_writes
-from lerobot_dextac.sim.syringe import SIZES_ML
+from lerobot_dextac.task_settings import check_sizes
 
 logger = logging.getLogger("lerobot_dextac.demos")
 
@@ -363,9 +363,7 @@ class DemosConfig:
 
     def validate(self) -> None:
         d = self.dataset
-        bad = [s for s in self.sizes if s not in SIZES_ML]
-        if bad or not self.sizes:
-            raise ValueError(f"unknown syringe size(s) {bad or self.sizes} mL; allowed: {list(SIZES_ML)}")
+        check_sizes(self.sizes)
         if self.start not in ("open", "grasped"):
             raise ValueError(f"start must be 'open' or 'grasped', got {self.start!r}")
         if d.num_episodes < 1:

@@ -9,17 +9,11 @@ from dataclasses import dataclass, field
 
 from lerobot_dextac.cli_args import parse_cli  # noqa: F401 (the tools import it from here)
 from lerobot_dextac.task_settings import SYRINGE_SIZES_ML as SIZES_ML
+from lerobot_dextac.task_settings import check_sizes
 
 
 def default_workers() -> int:
     return min(2, os.cpu_count() or 1)
-
-
-def check_sizes(sizes: list[int]) -> None:
-    """Raise a ValueError naming the unknown sizes and the allowed ones."""
-    bad = [s for s in sizes if s not in SIZES_ML]
-    if bad or not sizes:
-        raise ValueError(f"unknown syringe size(s) {bad or sizes} in --sizes; allowed: {list(SIZES_ML)}")
 
 
 @dataclass
@@ -38,6 +32,6 @@ class SizeSeedArgs:
     json: str | None = None
 
     def __post_init__(self) -> None:
-        check_sizes(self.sizes)
+        check_sizes(self.sizes, " in --sizes")
         if self.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {self.workers}")

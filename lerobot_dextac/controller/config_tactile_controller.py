@@ -94,3 +94,13 @@ class TactileControllerConfig:
                 raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
         if self.ik_max_iters < 1:
             raise ValueError(f"ik_max_iters must be >= 1, got {self.ik_max_iters!r}")
+
+
+def as_controller_config(controller: TactileControllerConfig | str | None) -> TactileControllerConfig:
+    """``controller`` as a config: a config as it is, a mode name with the other settings at their defaults, or
+    None for DexTac's force_cop. The config checks the mode and names the allowed ones."""
+    if controller is None or isinstance(controller, str):
+        return TactileControllerConfig(**({} if controller is None else {"mode": controller}))
+    if not isinstance(controller, TactileControllerConfig):
+        raise TypeError(f"controller must be a TactileControllerConfig or a mode name, got {controller!r}")
+    return controller

@@ -28,7 +28,10 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
-from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig  # numpy only
+from lerobot_dextac.controller.config_tactile_controller import (  # numpy only
+    TactileControllerConfig,
+    as_controller_config,
+)
 from lerobot_dextac.features import ACTION_KEYS, CAMERAS, DEFAULT_IMAGE_HW, FIXED_CAMERA, FPS, STATE_KEYS
 from lerobot_dextac.servo import ServoSettings  # stdlib only
 from lerobot_dextac.sim.marker_tracking import MarkerTrackingSettings  # light: numpy only
@@ -76,11 +79,11 @@ def controller_from_old_flags(controller: TactileControllerConfig | str, cop_for
         warnings.warn(msg, DeprecationWarning, stacklevel=3)
         logger.warning(msg)
 
+    if controller is None:  # as_controller_config's "the default" is not a value the env's flag may take
+        raise TypeError("env controller must be a TactileControllerConfig or a mode name, got None")
     if isinstance(controller, str):
         deprecated(f"--env.controller={controller}", f"--env.controller.mode={controller}")
-        controller = TactileControllerConfig(mode=controller)
-    elif not isinstance(controller, TactileControllerConfig):
-        raise TypeError(f"env controller must be a TactileControllerConfig or a mode name, got {controller!r}")
+    controller = as_controller_config(controller)
     if cop_force_direction is not None:
         deprecated(f"--env.cop_force_direction={cop_force_direction}",
                    f"--env.controller.cop_force_direction={cop_force_direction}")

@@ -27,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
+from lerobot_dextac.controller.config_tactile_controller import as_controller_config
 from lerobot_dextac.envs.configs import ENV_TYPE, check_render_hw
 from lerobot_dextac.features import (
     ACTION_KEYS,
@@ -76,7 +76,7 @@ class DextacSyringeEnv(gym.Env):
 
         super().__init__()
         syringe_spec(syringe_ml)  # raises on an unknown size, naming the allowed ones
-        controller = _controller_config(controller)
+        controller = as_controller_config(controller)
         check_choice("start", start, START_MODES)
         if render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}")
@@ -84,7 +84,6 @@ class DextacSyringeEnv(gym.Env):
             raise ValueError(f"episode_steps must be >= 1, got {episode_steps!r}")
         self.syringe_ml = int(syringe_ml)
         self.controller_config = controller
-        self.controller_mode = controller.mode
         self.servo = servo  # ServoSettings, None = the defaults
         self.tracking = tracking  # MarkerTrackingSettings, None = the defaults
         self.pose_range = pose_range  # SyringePoseRange, None = the defaults
@@ -126,6 +125,10 @@ class DextacSyringeEnv(gym.Env):
         self._record_path: Path | None = None
         self.last_record: dict | None = None  # the last finished episode's outcome record
         self._reset_episode_stats()
+
+    @property
+    def controller_mode(self) -> str:
+        return self.controller_config.mode
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -338,16 +341,6 @@ class DextacSyringeEnv(gym.Env):
             self._record_path = d / f"episodes_{os.getpid()}_{id(self):x}.jsonl"
         with open(self._record_path, "a") as fh:
             fh.write(json.dumps(record) + "\n")
-
-
-def _controller_config(controller: TactileControllerConfig | str | None) -> TactileControllerConfig:
-    """``controller``: the tactile controller's config, a mode name (its other settings the defaults), or
-    None (DexTac's force_cop). The config checks the mode and names the allowed ones."""
-    if controller is None or isinstance(controller, str):
-        return TactileControllerConfig(**({} if controller is None else {"mode": controller}))
-    if not isinstance(controller, TactileControllerConfig):
-        raise TypeError(f"controller must be a TactileControllerConfig or a mode name, got {controller!r}")
-    return controller
 
 
 def _num(v: float, digits: int = 4) -> float | None:

@@ -5,11 +5,16 @@ can embed them without importing Pinocchio or MuJoCo. Units are in the names; se
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 CONTROLLER_MODES: tuple[str, ...] = ("position", "force", "force_cop")
+# Not a mode the controller runs: the mode the deployed checkpoint was made for (a dextac_act's
+# use_force_correction / use_cop_correction; the robot's and the env's configs look it up when they are built),
+# or DEFAULT_MODE where no checkpoint names one.
+FROM_POLICY = "from_policy"
+DEFAULT_MODE = "force_cop"  # the paper's DexTac
 FORCE_DIRECTIONS: tuple[str, ...] = ("sensor_z", "contact_normal")
 # Joint-stiffness scale per finger (thumb, index, middle) against the MJCF's servo gain, estimated from
 # position-controlled pushes (median of 40 runs: `lerobot-dextac-estimate-stiffness --seeds=10`, all
@@ -23,8 +28,9 @@ ESTIMATED_FINGER_KP_SCALE: tuple[float, float, float] = (1.163, 0.696, 0.805)
 class TactileControllerConfig:
     """Tactile controller settings (plain fields, draccus-friendly)."""
 
-    # "position": replay q_d (no tactile terms); "force": eq. 9; "force_cop": eqs. 9 and 10 (the paper's).
-    mode: str = "force_cop"
+    # "position": replay q_d (no tactile terms); "force": eq. 9; "force_cop": eqs. 9 and 10 (the paper's);
+    # "from_policy": the deployed checkpoint's mode (a w/o Tactile dextac_act: position), else force_cop.
+    mode: str = FROM_POLICY
     # Direction of the eq. 9 offset in force_cop mode: "sensor_z" (the fingertip's normal, as in the
     # paper, and as force mode always pushes, so force and force_cop differ only by eq. 10) or
     # "contact_normal" (the gel's normal at the measured CoP, an option reported as its own row).
@@ -59,8 +65,10 @@ class TactileControllerConfig:
     ik_max_residual_m: float = 5e-3
 
     def __post_init__(self) -> None:
-        if self.mode not in CONTROLLER_MODES:
-            raise ValueError(f"unknown tactile controller mode {self.mode!r}; allowed: {', '.join(CONTROLLER_MODES)}")
+        if self.mode not in (*CONTROLLER_MODES, FROM_POLICY):
+            raise ValueError(
+                f"unknown tactile controller mode {self.mode!r}; allowed: {', '.join((*CONTROLLER_MODES, FROM_POLICY))}"
+            )
         if self.cop_force_direction not in FORCE_DIRECTIONS:
             raise ValueError(
                 f"unknown cop_force_direction {self.cop_force_direction!r}; allowed: {', '.join(FORCE_DIRECTIONS)}"
@@ -96,9 +104,17 @@ class TactileControllerConfig:
             raise ValueError(f"ik_max_iters must be >= 1, got {self.ik_max_iters!r}")
 
 
+def resolved(controller: TactileControllerConfig, policy_mode: str | None = None) -> TactileControllerConfig:
+    """``controller`` with a mode the controller runs: ``from_policy`` becomes ``policy_mode`` (the checkpoint's),
+    else DEFAULT_MODE; any other mode stays."""
+    if controller.mode != FROM_POLICY:
+        return controller
+    return replace(controller, mode=policy_mode if policy_mode is not None else DEFAULT_MODE)
+
+
 def as_controller_config(controller: TactileControllerConfig | str | None) -> TactileControllerConfig:
     """``controller`` as a config: a config as it is, a mode name with the other settings at their defaults, or
-    None for DexTac's force_cop. The config checks the mode and names the allowed ones."""
+    None for the default (``from_policy``). The config checks the mode and names the allowed ones."""
     if controller is None or isinstance(controller, str):
         return TactileControllerConfig(**({} if controller is None else {"mode": controller}))
     if not isinstance(controller, TactileControllerConfig):

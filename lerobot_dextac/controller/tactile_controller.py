@@ -43,7 +43,9 @@ import numpy as np
 from lerobot_dextac.controller.config_tactile_controller import (  # noqa: F401  (re-exported)
     CONTROLLER_MODES,
     FORCE_DIRECTIONS,
+    FROM_POLICY,
     TactileControllerConfig,
+    resolved,
 )
 from lerobot_dextac.controller.kinematics import HandKinematics, servo_force_limit
 from lerobot_dextac.features import COP_SLICE, FINGERS, FORCE_SLICE, JOINT_SLICE, N_JOINTS, STATE_KEYS
@@ -84,8 +86,9 @@ class TactileController:
                  servo: ServoSettings | None = None):
         """``servo``: the servos' settings (their torque ceiling bounds the reported servo force limit);
         None = the defaults, what both backends run."""
-        self.config = config if config is not None else TactileControllerConfig()
-        self.config.__post_init__()  # re-validate: fields may have been changed after construction
+        config = config if config is not None else TactileControllerConfig()
+        config.__post_init__()  # re-validate: fields may have been changed after construction
+        self.config = resolved(config)  # from_policy with no checkpoint known here: force_cop
         self.kin = kinematics if kinematics is not None else HandKinematics(self.config.mjcf_path)
         if self.config.joint_kp_nm_per_rad is None:
             self.joint_kp = self.kin.joint_kp_nm_per_rad * self.config.joint_kp_scale

@@ -29,6 +29,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 from lerobot_dextac.controller.config_tactile_controller import (  # numpy only
+    FROM_POLICY,
     TactileControllerConfig,
     as_controller_config,
 )
@@ -119,11 +120,13 @@ class DextacSyringeEnvConfig(EnvConfig):
     # Syringe size(s), mL: one int, or a list (``--env.syringe_ml=[30,50]``) giving one eval task per size.
     syringe_ml: int | list[int] = 30
     # The tactile controller inside step, embedded as the robot's --robot.controller: --env.controller.mode=
-    # position (joint targets only), force (eq. 9) or force_cop (eqs. 9 + 10, the paper's DexTac), and every
+    # position (joint targets only), force (eq. 9), force_cop (eqs. 9 + 10, the paper's DexTac) or from_policy
+    # (the default: the mode the --policy.path checkpoint was trained for, else force_cop), and every
     # other TactileControllerConfig field (--env.controller.cop_gain=2, --env.controller.finger_kp_scale=null
     # for the exact simulated servo gain). The old --env.controller=<mode> works for this release, with a
     # deprecation warning (the str in the type is that old form).
-    controller: TactileControllerConfig | str = field(default_factory=TactileControllerConfig)
+    controller: TactileControllerConfig | str = field(
+        default_factory=lambda: TactileControllerConfig(mode=FROM_POLICY))
     # Deprecated for this release, each with its warning: --env.controller.cop_force_direction=... and
     # --env.controller.finger_kp_scale=null (for --env.estimated_stiffness=false). None: not given.
     cop_force_direction: str | None = None
@@ -169,8 +172,11 @@ class DextacSyringeEnvConfig(EnvConfig):
         check_sizes(sizes)
         if len(set(sizes)) != len(sizes):
             raise ValueError(f"syringe_ml lists a size twice: {sizes!r}")
-        self.controller = controller_from_old_flags(self.controller, self.cop_force_direction,
-                                                    self.estimated_stiffness)
+        from lerobot_dextac.policies.dextac_act.configuration_dextac_act import controller_for_deployment
+
+        self.controller = controller_for_deployment(
+            controller_from_old_flags(self.controller, self.cop_force_direction, self.estimated_stiffness),
+            "--env.controller.mode")
         self.cop_force_direction = self.estimated_stiffness = None  # taken into the controller's config
         check_choice("start", self.start, START_MODES)
         self.servo.validate()

@@ -27,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from lerobot_dextac.controller.config_tactile_controller import as_controller_config
+from lerobot_dextac.controller.config_tactile_controller import as_controller_config, resolved
 from lerobot_dextac.envs.configs import ENV_TYPE, check_render_hw
 from lerobot_dextac.features import (
     ACTION_KEYS,
@@ -76,7 +76,7 @@ class DextacSyringeEnv(gym.Env):
 
         super().__init__()
         syringe_spec(syringe_ml)  # raises on an unknown size, naming the allowed ones
-        controller = as_controller_config(controller)
+        controller = resolved(as_controller_config(controller))  # from_policy here: force_cop
         check_choice("start", start, START_MODES)
         if render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}")

@@ -90,3 +90,49 @@ def test_image_size_mismatch_is_refused(dataset_small_images):
     with pytest.raises(DextacFeatureError, match=r"image_hw=\(48, 64\)") as err:
         make_policy(DextacActConfig(**TINY), ds_meta=dataset_small_images.meta)
     assert "observation.images.fixed_rgb" in str(err.value) and "(3, 32, 40)" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("yaml_name", "mode"),
+    [("dextac_act.yaml", "force_cop"), ("dextac_act_no_cop.yaml", "force"),
+     ("dextac_act_no_tactile.yaml", "position"), ("dextac_act_no_rgb.yaml", "force_cop")],
+)
+def test_a_checkpoint_deploys_in_the_mode_its_flags_name_unless_told_otherwise(tmp_path, monkeypatch, yaml_name,
+                                                                               mode):
+    """The robot's and the env's controller default (from_policy) reads --policy.path's saved config, as the
+    configs are built under lerobot-eval / lerobot-record / lerobot-rollout; an explicit mode wins."""
+    import draccus
+
+    from lerobot_dextac.envs.configs import DextacSyringeEnvConfig
+    from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
+
+    policy = yaml.safe_load((CONFIG_DIR / yaml_name).read_text())["policy"]
+    cfg = DextacActConfig(**{k: v for k, v in policy.items() if k != "type"})
+    cfg.save_pretrained(tmp_path / "ckpt")  # config.json, as lerobot-train writes it
+    monkeypatch.setattr(sys, "argv", ["lerobot-eval", f"--policy.path={tmp_path / 'ckpt'}"])
+    assert draccus.parse(DextacSyringeEnvConfig, args=[]).controller.mode == mode
+    assert draccus.parse(DextacSyringeEnvConfig, args=["--controller.cop_gain=2"]).controller.mode == mode
+    assert draccus.parse(GexDextacConfig, args=[]).controller.mode == mode
+    for told in ("position", "force", "force_cop"):
+        assert draccus.parse(DextacSyringeEnvConfig, args=[f"--controller.mode={told}"]).controller.mode == told
+        assert draccus.parse(GexDextacConfig, args=[f"--controller.mode={told}"]).controller.mode == told
+
+
+def test_without_a_dextac_checkpoint_the_controller_runs_dextac(tmp_path, monkeypatch):
+    import json
+
+    import draccus
+
+    from lerobot_dextac.controller.config_tactile_controller import TactileControllerConfig
+    from lerobot_dextac.controller.tactile_controller import TactileController
+    from lerobot_dextac.envs.configs import DextacSyringeEnvConfig
+
+    monkeypatch.setattr(sys, "argv", ["lerobot-eval"])
+    assert draccus.parse(DextacSyringeEnvConfig, args=[]).controller.mode == "force_cop"
+    (tmp_path / "replay").mkdir()
+    (tmp_path / "replay" / "config.json").write_text(json.dumps({"type": "dextac_replay"}))
+    monkeypatch.setattr(sys, "argv", ["lerobot-eval", f"--policy.path={tmp_path / 'replay'}"])
+    assert draccus.parse(DextacSyringeEnvConfig, args=[]).controller.mode == "force_cop"
+    assert TactileController(TactileControllerConfig()).mode == "force_cop"  # nothing chose: DexTac
+    with pytest.raises(ValueError, match="'auto'.*allowed: position, force, force_cop, from_policy"):
+        TactileControllerConfig(mode="auto")

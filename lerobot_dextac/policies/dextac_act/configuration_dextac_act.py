@@ -10,6 +10,7 @@ no torch model building, no torchvision import.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature, PreTrainedConfig
@@ -32,6 +33,8 @@ from lerobot_dextac.features import (
     STATE_KEYS,
     TACTILE_CAMERAS,
 )
+
+logger = logging.getLogger(__name__)
 
 # "auto": bfloat16 where the CPU multiplies bf16 in hardware, float32 elsewhere (cpu_dtype.py).
 INFERENCE_DTYPES = ("auto", "bfloat16", "float32")
@@ -66,7 +69,7 @@ class DextacActConfig(ACTConfig):
     Ablations (one yaml each in ``configs/policy/``):
       - full DexTac: defaults;
       - ``use_cop_correction=False`` ("w/o CoP"): same network and inputs, deployed with the controller's
-        ``force`` mode (``--env.controller.mode`` / ``--robot.controller.mode``; the flag only records it);
+        ``force`` mode (its default in deployment; ``--env.controller.mode`` / ``--robot.controller.mode`` override);
       - ``use_tactile=False`` ("w/o Tactile"): RGB and joints only, no force/CoP correction downstream;
       - ``use_rgb=False`` (purely tactile experiment): tactile images and joints only.
 
@@ -76,10 +79,11 @@ class DextacActConfig(ACTConfig):
         use_tactile: read the six tactile images ``<finger>_tactile_<left|right>``.
         state_includes_force_cop: also feed the measured forces/CoPs of ``observation.state`` to the
             network (the paper feeds joint angles only; needs ``use_tactile``).
-        use_force_correction / use_cop_correction: the controller mode the checkpoint is meant for, as a
-            record only: they change neither training nor deployment, whose mode is the env's or the
-            robot's ``controller.mode``. (They stay because the policy YAMLs set them, and those files'
-            text is part of every trained network's configuration hash in lerobot-dextac-experiments.)
+        use_force_correction / use_cop_correction: the controller mode the checkpoint deploys with unless
+            told otherwise (:func:`deployment_controller_mode`): lerobot-eval, lerobot-record, lerobot-rollout
+            and lerobot-dextac-rollout with ``--policy.path`` and no ``--env.controller.mode`` /
+            ``--robot.controller.mode`` run position (no force correction), force (no CoP correction) or
+            force_cop. They do not change training.
         delta_q_actions: train on Δq = q_action - q_t for the joint part (the paper's action).
         action_scale: "group" pools the normalization scale of each action group (Δq, F, CoP) over
             its dims, so a finger that rarely touches does not get a near-zero std; "per_dim" is
@@ -271,3 +275,34 @@ def contract_features(image_hw: tuple[int, int] = DEFAULT_IMAGE_HW) -> tuple[dic
 # is registered: a saved pipeline names it and may be loaded before the policy class is (cheap: no
 # model is built).
 from . import processor_dextac_act  # noqa: E402,F401
+
+
+def deployment_controller_mode(policy_config: dict) -> str | None:
+    """The controller mode a checkpoint deploys with by default, from its saved ``config.json`` (a dict, so that
+    no network code loads): a ``dextac_act`` without force correction runs "position", without CoP correction
+    "force", else "force_cop"; None for other policy types (they name no mode)."""
+    if policy_config.get("type") != "dextac_act":
+        return None
+    if not policy_config.get("use_force_correction", True):
+        return "position"
+    return "force_cop" if policy_config.get("use_cop_correction", True) else "force"
+
+
+def controller_for_deployment(controller, flag: str):
+    """``controller`` (a :class:`TactileControllerConfig`) with its mode chosen where it is ``from_policy`` (the
+    default): the mode of this command line's ``--policy.path`` checkpoint (:func:`deployment_controller_mode`),
+    else DexTac's force_cop. ``flag`` names the override in the log line."""
+    from lerobot_dextac.controller.config_tactile_controller import FROM_POLICY, resolved
+    from lerobot_dextac.lerobot_compat.policies import policy_config_from_cli
+
+    if controller.mode != FROM_POLICY:
+        return controller
+    found = policy_config_from_cli()
+    if found is None:  # no checkpoint: teaching, replays, a gym env of one's own
+        return resolved(controller)
+    path, policy_config = found
+    mode = deployment_controller_mode(policy_config) if policy_config is not None else None
+    why = f"the mode {path} was trained for" if mode is not None else f"{path} names none, DexTac's default"
+    out = resolved(controller, mode)
+    logger.info("tactile controller mode %s (%s); %s=position|force|force_cop overrides it", out.mode, why, flag)
+    return out

@@ -73,7 +73,8 @@ class GexDextacConfig(RobotConfig):
     servo: ServoSettings = field(default_factory=ServoSettings)
 
     # ---- deployment: the tactile controller between the action and the joint targets
-    # (--robot.controller.mode=position|force|force_cop; gains and clamps, see TactileControllerConfig)
+    # (--robot.controller.mode=position|force|force_cop, or from_policy: the default, the --policy.path
+    # checkpoint's mode, else force_cop; gains and clamps, see TactileControllerConfig)
     controller: TactileControllerConfig = field(default_factory=TactileControllerConfig)
 
     # ---- extra views, both backends: any registered LeRobot CameraConfig (opencv, intelrealsense, a camera
@@ -95,6 +96,9 @@ class GexDextacConfig(RobotConfig):
         install_record_array_features()  # stock lerobot-record, if loaded (idempotent)
         if self.log_markers is None:
             self.log_markers = not self.dataset_markers
+        from lerobot_dextac.policies.dextac_act.configuration_dextac_act import controller_for_deployment
+
+        self.controller = controller_for_deployment(self.controller, "--robot.controller.mode")
         if self.backend not in BACKENDS:
             raise ValueError(f"unknown gex_dextac backend {self.backend!r}; allowed: {list(BACKENDS)}")
         if self.mode not in MODES:

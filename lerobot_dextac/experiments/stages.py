@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
+from lerobot_dextac.experiments.launch import Launcher
+
 STAGE_FILE = "stage.json"
 STARTED_FILE = "started.json"  # written when a stage starts: which configuration the partial folder holds
 
@@ -73,6 +75,8 @@ class Stage:
     # True: a run that stopped part way (same configuration) keeps its folder and ``run`` continues it
     # (a training resumes from its last checkpoint); False: the folder is wiped and the stage redone.
     resumable: bool = False
+    # How the commands start (the Runner sets its own): see :mod:`.launch`.
+    launcher: Launcher = field(default_factory=lambda: Launcher("subprocess"), repr=False)
 
     @property
     def hash(self) -> str:
@@ -84,7 +88,7 @@ class Stage:
         with open(log, "a") as fh:
             fh.write(f"$ {' '.join(cmd)}\n")
             fh.flush()
-            rc = subprocess.run(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=cwd).returncode
+            rc = self.launcher.start(cmd, fh, cwd).wait()
         if rc != 0:
             tail = log.read_text(errors="replace").splitlines()[-15:]
             raise StageError(f"stage {self.name}: command failed (exit {rc}): {' '.join(cmd)}\n  "
@@ -99,7 +103,7 @@ class Stage:
             fh = open(log, "a")
             fh.write(f"$ {' '.join(cmd)}\n")
             fh.flush()
-            procs.append((cmd, log, fh, subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)))
+            procs.append((cmd, log, fh, self.launcher.start(cmd, fh)))
         failed = []
         for cmd, log, fh, proc in procs:
             rc = proc.wait()
@@ -122,10 +126,12 @@ def read_record(stage_dir: Path) -> dict | None:
 class Runner:
     """Runs stages in order under ``out_dir``, reusing finished ones, printing progress with an ETA."""
 
-    def __init__(self, out_dir: Path, stages: list[Stage], log: Callable[[str], None] = print):
+    def __init__(self, out_dir: Path, stages: list[Stage], log: Callable[[str], None] = print,
+                 launch: str = "forkserver"):
         self.out_dir = Path(out_dir)
         self.stages = stages
         self.log = log
+        self.launcher = Launcher(launch)  # how every stage's commands start (not in any hash: same outputs)
         # actual / estimated wall time of the finished stages, per kind of stage (demos, train, eval, ...):
         # a demonstration's estimate says nothing about a training's.
         self._took: dict[str, list[float]] = {}
@@ -190,6 +196,7 @@ class Runner:
             t0 = time.perf_counter()
             started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
             stage.commands.clear()
+            stage.launcher = self.launcher
             try:
                 stage.run(d, stage)
             except StageError:
@@ -210,6 +217,7 @@ class Runner:
                 "versions": versions(),
                 "started": started,
                 "wall_s": round(wall, 1),
+                "launch": self.launcher.launch,
                 "argv": sys.argv,
             }
             tmp = d / (STAGE_FILE + ".tmp")

@@ -44,6 +44,9 @@ class ExperimentsConfig:
     eval_batch_size: int | None = None
     # Run nothing: write the report of the stages that have finished (a long run, part way).
     report_only: bool = False
+    # How each stage's LeRobot commands start: forkserver (forked from a process that imported LeRobot once,
+    # saving about 5 s of CPU per command) or subprocess (a fresh interpreter each). Same outputs.
+    launch: str = "forkserver"
 
     def __post_init__(self) -> None:
         from lerobot_dextac.experiments.plan import SUITES
@@ -55,6 +58,10 @@ class ExperimentsConfig:
             raise ValueError(f"unknown --scale={self.scale!r}; allowed: {', '.join(SCALES)}")
         if self.device not in DEVICES:
             raise ValueError(f"unknown --device={self.device!r}; allowed: {', '.join(DEVICES)}")
+        from lerobot_dextac.experiments.launch import LAUNCHES
+
+        if self.launch not in LAUNCHES:
+            raise ValueError(f"unknown --launch={self.launch!r}; allowed: {', '.join(LAUNCHES)}")
         if self.workers < 1:
             raise ValueError(f"--workers must be >= 1, got {self.workers}")
         if self.eval_batch_size is not None and self.eval_batch_size < 1:
@@ -74,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     suite = plan_suite(args.suite, args.scale, out, workers=args.workers, device=args.device,
                        eval_batch_size=args.eval_batch_size)
     try:
-        runner = Runner(out, suite.stages, log=lambda m: print(m, flush=True))
+        runner = Runner(out, suite.stages, log=lambda m: print(m, flush=True), launch=args.launch)
         if args.report_only:
             records = {st.name: read_record(out / st.name) for st in suite.stages if runner.status(st) == "reuse"}
             print(f"{len(records)} of {len(suite.stages)} stages have finished")

@@ -111,7 +111,7 @@ def test_workers_split_an_eval_stage_by_seed_range_and_merge_it(tmp_path, monkey
 
 @pytest.mark.slow
 @pytest.mark.first
-@pytest.mark.timeout(3600)  # every suite's stages, about 12 min on 2 free cores
+@pytest.mark.timeout(3600)  # every suite's stages, about 4 min on 2 free cores
 def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     """Every stage runs with LeRobot's own commands and writes well-formed outputs; a rerun reuses them,
     a corrupt output is redone, a changed configuration is refused. Checks no success rate."""
@@ -177,8 +177,11 @@ def test_smoke_pipeline_runs_every_stage_and_resumes(tmp_path, capsys):
     shutil.rmtree(ckpts / "000004")
     (ckpts / "last").unlink()
     (ckpts / "last").symlink_to("000002")
-    assert experiments.main(["--suite=all", "--scale=smoke", f"--out={out}"]) == 0
+    # This time as plain subprocesses (the first run forked every LeRobot command from the preloaded server).
+    assert experiments.main(["--suite=all", "--scale=smoke", f"--out={out}", "--launch=subprocess"]) == 0
     log = capsys.readouterr().out
+    assert json.loads((out / "train_dextac" / "stage.json").read_text())["launch"] == "subprocess"
+    assert json.loads((out / "eval_dextac_30ml" / "stage.json").read_text())["launch"] == "forkserver"
     assert "[train_dextac] continuing the run that stopped part way" in log
     assert "--resume=true" in (out / "train_dextac" / "log.txt").read_text()
     assert (ckpts / "000004" / "pretrained_model" / "model.safetensors").is_file()

@@ -139,17 +139,30 @@ def test_stock_lerobot_rollout_sends_the_policys_force_and_cop_to_the_controller
     np.testing.assert_allclose(got[:, COP_SLICE], want_c, rtol=0, atol=1e-5)
     assert np.all(controller_actions[-1][FORCE_SLICE] == 0.0)  # the pose it returned to asks for no force
 
-    # Episodic strategy: a dataset with all 20 action channels, as the policy gave them.
+    # Episodic strategy: a dataset with all 20 action channels, as the policy gave them, each episode on its own
+    # seed from the hand's start (the robot hears the strategy's "Recording episode N").
+    from lerobot_dextac.robots.gex_dextac.sim_backend import SimHandBackend
+
+    started, start_episode = [], SimHandBackend.start_episode
+
+    def recording_start_episode(self, index):
+        start_episode(self, index)
+        started.append((index, self.seed, self.sim.n_steps))
+
+    monkeypatch.setattr(SimHandBackend, "start_episode", recording_start_episode)
     policy_actions.clear()
     root = tmp_path / "rollout_ds"
     _lerobot_rollout([*ROBOT, f"--policy.path={tiny_checkpoint}", "--strategy.type=episodic",
-                      "--dataset.repo_id=local/rollout_dextac", f"--dataset.root={root}", "--dataset.num_episodes=1",
-                      "--dataset.episode_time_s=2", "--dataset.reset_time_s=0", "--dataset.push_to_hub=false",
-                      "--dataset.video=false", "--dataset.single_task=grasp"])
+                      "--dataset.repo_id=local/rollout_dextac", f"--dataset.root={root}", "--dataset.num_episodes=2",
+                      "--dataset.episode_time_s=1", "--dataset.reset_time_s=0", "--dataset.push_to_hub=false",
+                      "--dataset.video=false", "--dataset.single_task=grasp", "--robot.seed=1000"])
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    assert started == [(0, 1000, 0), (1, 1001, 0)]
     ds = LeRobotDataset("local/rollout_dextac", root=root)
-    assert ds.num_episodes == 1 and ds.features["action"]["names"] == list(ACTION_KEYS)
+    assert ds.num_episodes == 2 and ds.features["action"]["names"] == list(ACTION_KEYS)
     assert ds.features["observation.state"]["shape"] == (20,)
     actions = np.stack([ds[i]["action"].numpy() for i in range(len(ds))])
     np.testing.assert_allclose(actions, np.stack(policy_actions)[: len(ds)], rtol=0, atol=1e-5)
+    first = [ds[int(i)]["observation.state"].numpy() for i in ds.meta.episodes["dataset_from_index"]]
+    np.testing.assert_allclose(first[1][:11], first[0][:11], rtol=0, atol=1e-6)  # both from the open hand

@@ -140,6 +140,8 @@ class GexDextac(Robot):
             backend.disconnect()
             raise
         self.backend = backend
+        if self.config.mode == "deployment" and isinstance(backend, sim_backend.SimHandBackend):
+            sim_backend.ensure_episode_listener()  # each lerobot-record / lerobot-rollout episode: the next seed
         self._hold = SensorHold(self.config.max_held_sensor_frames, sim_backend.SensorFault)
         from lerobot_dextac.tactile.biotip import dome_markers
 
@@ -287,6 +289,7 @@ class GexDextac(Robot):
             self.backend.disconnect()  # the backend's contract: torque off on hardware
         finally:
             sim_backend.detach_backend(self.config.world_id)
+            sim_backend.remove_episode_listener()
             self.backend = None
             self.world = None
 
@@ -315,6 +318,9 @@ class GexDextac(Robot):
         if self.config.mode == "teaching" and hasattr(self.backend, "start_frame"):
             # sim: a new lerobot-record episode begins the next demonstration
             self.backend.start_frame(self.world.extra.pop("episode_announced", None))
+        elif hasattr(self.backend, "start_episode") and "episode_announced" in self.world.extra:
+            # sim deployment: a new lerobot-record / lerobot-rollout episode starts on the next seed
+            self.backend.start_episode(self.world.extra.pop("episode_announced"))
         state = self.backend.read_state()
         obs: dict = {}
         q = np.asarray(state.joints_rad, dtype=np.float64)

@@ -93,20 +93,21 @@ SILENT_LISTENER_WARN_S = 20.0
 def _episode_announced(index: int) -> None:
     _ANNOUNCEMENTS_SEEN["any"] = True
     for world in _WORLDS.values():
-        if world.teleop_type is not None:
+        if world.teleop_type is not None or isinstance(world.backend, SimHandBackend):
             world.extra["episode_announced"] = index
 
 
 def ensure_episode_listener() -> None:
-    """A simulated teaching session starts the next demonstration when lerobot-record starts an episode
-    (its "Recording episode N" line; see lerobot_compat)."""
+    """A simulated teaching session starts the next demonstration, and a simulated deployment the next seed, when
+    lerobot-record (or lerobot-rollout's episodic strategy) starts an episode (its "Recording episode N" line;
+    see lerobot_compat)."""
     from lerobot_dextac.lerobot_compat import listen_for_episode_announcements
 
     listen_for_episode_announcements(_episode_announced)
 
 
 def remove_episode_listener() -> None:
-    if not any(w.teleop_type for w in _WORLDS.values()):
+    if not any(w.teleop_type or isinstance(w.backend, SimHandBackend) for w in _WORLDS.values()):
         from lerobot_dextac.lerobot_compat import stop_listening_for_episode_announcements
 
         stop_listening_for_episode_announcements()
@@ -144,6 +145,7 @@ class SimHandBackend:
         self.finished_outcomes: list[dict] = []  # outcome of each finished demonstration, in order
         self._faults: dict[str, str] = {}  # finger -> reason (fault drill, see inject_sensor_fault)
         self.new_demo_after_pause_s: float | None = None  # set by the gex_kinesthetic teleoperator
+        self._first_episode: int | None = None  # deployment: the first episode index announced (start_episode)
         self._last_teach_s: float | None = None
 
     # ------------------------------------------------------------------ HandBackend
@@ -266,6 +268,23 @@ class SimHandBackend:
             return
         logger.info("%s: starting demonstration %d (seed %d)", why, self.demo_index + 1, self.seed + 1)
         self.next_demo()
+
+    def start_episode(self, index: int) -> None:
+        """Deployment: lerobot-record / lerobot-rollout starts its episode ``index``. The world resets to seed
+        ``seed + (index - the first index announced)`` (a re-recorded episode gets its seed again, and a resumed
+        dataset's first episode the base seed); a world that has not stepped since it was set up stays."""
+        self._require()
+        if self._first_episode is None:
+            self._first_episode = index
+        k = index - self._first_episode
+        if k == self.demo_index and self.sim.n_steps == 0:
+            return
+        if self.sim.n_steps > 0:
+            self.finished_outcomes.append(self.sim.monitor.result().to_dict())
+        self.demo_index = k
+        self.sim.reset(self.seed)
+        self.sim.set_teaching(self._teaching)
+        logger.info("episode %d: the simulated hand starts seed %d", index, self.seed)
 
     def next_demo(self) -> None:
         """Record the finished demonstration's outcome and reset to seed ``seed + demo_index``."""

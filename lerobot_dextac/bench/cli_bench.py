@@ -67,8 +67,12 @@ class EvalBenchOptions:
     # Also split the trials over this many side-by-side lerobot-eval processes (seed ranges, merged), per
     # value; '[]': none.
     processes: list[int] = field(default_factory=lambda: [2])
+    # Episode length in seconds (--env.episode_length_s); None: the env's (15 s, the paper's task).
+    episode_length_s: float | None = None
 
     def __post_init__(self) -> None:
+        if self.episode_length_s is not None and not self.episode_length_s > 0:
+            raise ValueError(f"--eval_options.episode_length_s must be > 0 s, got {self.episode_length_s}")
         check_at_least("eval_options.num_episodes", self.num_episodes, 1)
         check_at_least("eval_options.batch_sizes", self.batch_sizes, 1)
         check_at_least("eval_options.processes", self.processes, 1, allow_empty=True)
@@ -130,7 +134,8 @@ def _eval_cmd(checkpoint: str | Path, options: EvalBenchOptions, batch: int, use
     return [sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint}",
             "--policy.device=cpu", "--env.type=dextac_syringe", f"--env.syringe_ml={options.syringe_ml}",
             f"--eval.n_episodes={n or options.num_episodes}", f"--eval.batch_size={batch}",
-            f"--eval.use_async_envs={str(use_async).lower()}", f"--seed={seed}", f"--output_dir={out}"]
+            f"--eval.use_async_envs={str(use_async).lower()}", f"--seed={seed}", f"--output_dir={out}",
+            *([] if options.episode_length_s is None else [f"--env.episode_length_s={options.episode_length_s}"])]
 
 
 def _eval_once(checkpoint: str | Path, options: EvalBenchOptions, batch: int, use_async: bool, out: Path) -> dict:

@@ -34,6 +34,7 @@ from pathlib import Path
 
 from lerobot_dextac.bench.cli_bench import EvalBenchOptions, TrainE2EBenchOptions
 from lerobot_dextac.bench.demos_bench import DemosBenchOptions
+from lerobot_dextac.bench.launch_bench import LaunchBenchOptions
 from lerobot_dextac.bench.policy_bench import PolicyBenchOptions
 from lerobot_dextac.bench.sim_bench import SimBenchOptions
 from lerobot_dextac.bench.storage_bench import StorageBenchOptions
@@ -63,6 +64,8 @@ class BenchConfig:
     storage: bool = False
     # Time lerobot-dextac-demos' real-time factor per storage, against LeRobot's writer and the simulation alone.
     demos: bool = False
+    # Time starting a LeRobot command (lerobot-eval --help) as a subprocess against a fork of the preloaded server.
+    launch: bool = False
     # Also write all numbers to this JSON file.
     json: Path | None = None
     # Settings of --sim.
@@ -77,6 +80,8 @@ class BenchConfig:
     storage_options: StorageBenchOptions = field(default_factory=StorageBenchOptions)
     # Settings of --demos.
     demos_options: DemosBenchOptions = field(default_factory=DemosBenchOptions)
+    # Settings of --launch.
+    launch_options: LaunchBenchOptions = field(default_factory=LaunchBenchOptions)
 
     def __post_init__(self) -> None:
         if self.train_e2e is not None and not Path(self.train_e2e).is_dir():
@@ -86,7 +91,7 @@ class BenchConfig:
     def selected(self) -> bool:
         """Whether any section was asked for."""
         return any((self.sim, self.controller, self.stereo, self.policy, self.train_e2e is not None,
-                    self.eval is not None, self.storage, self.demos))
+                    self.eval is not None, self.storage, self.demos, self.launch))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,6 +133,10 @@ def main(argv: list[str] | None = None) -> int:
         from lerobot_dextac.bench.demos_bench import run_demos_bench
 
         results.update(run_demos_bench(cfg.demos_options))
+    if cfg.launch:
+        from lerobot_dextac.bench.launch_bench import run_launch_bench
+
+        results.update(run_launch_bench(cfg.launch_options))
     for k, v in results.items():
         print(f"{k:<48} {v:.3f}" if isinstance(v, float) else f"{k:<48} {v}")
     if cfg.json:

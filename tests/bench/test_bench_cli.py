@@ -6,9 +6,10 @@ import json
 
 import pytest
 
-from lerobot_dextac.bench import cli_bench, demos_bench, policy_bench, sim_bench, storage_bench
+from lerobot_dextac.bench import cli_bench, demos_bench, launch_bench, policy_bench, sim_bench, storage_bench
 from lerobot_dextac.bench.cli_bench import EvalBenchOptions, TrainE2EBenchOptions
 from lerobot_dextac.bench.demos_bench import DemosBenchOptions
+from lerobot_dextac.bench.launch_bench import LaunchBenchOptions
 from lerobot_dextac.bench.policy_bench import PolicyBenchOptions
 from lerobot_dextac.bench.storage_bench import StorageBenchOptions
 
@@ -37,6 +38,7 @@ def sections(monkeypatch):
         (cli_bench, "run_eval_bench", "eval"),
         (storage_bench, "run_storage_bench", "storage"),
         (demos_bench, "run_demos_bench", "demos"),
+        (launch_bench, "run_launch_bench", "launch"),
     ):
         monkeypatch.setattr(module, func, fake(name))
     return calls
@@ -64,11 +66,12 @@ def test_flags_reach_each_section_as_its_options(sections, tmp_path):
         "--eval=ckpt", "--eval_options.batch_sizes=[1,2]", "--eval_options.processes=[]",
         "--storage=true", "--storage_options.settings=[av1_crf30_g10]", "--storage_options.train_steps=0",
         "--demos=true", "--demos_options.num_episodes=2", "--demos_options.max_frames=6",
+        "--launch=true", "--launch_options.runs=2",
     ]
     assert bench.main(argv) == 0
-    assert set(sections) == {"sim", "policy", "train_e2e", "eval", "storage", "demos"}  # selected: no defaults
+    assert set(sections) == {"sim", "policy", "train_e2e", "eval", "storage", "demos", "launch"}  # no defaults
     assert [kw["n_steps"] for _, kw in sections["sim"]] == [5, 5]
-    args = {name: sections[name][0][0] for name in ("policy", "train_e2e", "eval", "storage", "demos")}
+    args = {name: sections[name][0][0] for name in ("policy", "train_e2e", "eval", "storage", "demos", "launch")}
     assert args["policy"] == (PolicyBenchOptions(batch_size=2, image_hw=(48, 64)),)
     root, train = args["train_e2e"]
     assert str(root) == str(tmp_path / "ds") and train == TrainE2EBenchOptions(repo_id="local/x", num_workers=[0])
@@ -76,6 +79,7 @@ def test_flags_reach_each_section_as_its_options(sections, tmp_path):
     assert str(ckpt) == "ckpt" and ev == EvalBenchOptions(batch_sizes=[1, 2], processes=[])
     assert args["storage"] == (StorageBenchOptions(settings=["av1_crf30_g10"], train_steps=0),)
     assert args["demos"] == (DemosBenchOptions(num_episodes=2, max_frames=6),)
+    assert args["launch"] == (LaunchBenchOptions(runs=2),)
 
 
 @pytest.mark.parametrize(
@@ -90,6 +94,8 @@ def test_flags_reach_each_section_as_its_options(sections, tmp_path):
         ("--eval_options.syringe_ml=25", ["--eval_options.syringe_ml", "25", "[20, 30, 50, 60]"]),
         ("--demos_options.max_frames=0", ["--demos_options.max_frames", "0"]),
         ("--sim_options.steps=-3", ["--sim_options.steps", "-3"]),
+        ("--eval_options.episode_length_s=0", ["--eval_options.episode_length_s", "0"]),
+        ("--launch_options.runs=0", ["--launch_options.runs", "0"]),
         ("--train_e2e=/no/such/dataset", ["--train_e2e", "/no/such/dataset"]),
     ],
 )
@@ -128,6 +134,9 @@ def test_train_e2e_and_eval_options_become_lerobot_flags(monkeypatch, tmp_path):
                               tmp_path / "out")
     assert {f"--policy.path={tmp_path / 'ckpt'}", "--env.syringe_ml=50", "--eval.n_episodes=4",
             "--eval.batch_size=2", "--eval.use_async_envs=true", "--seed=1000"} <= set(cmd)
+    assert not any(a.startswith("--env.episode_length_s") for a in cmd)  # the env's own 15 s
+    cmd = cli_bench._eval_cmd(tmp_path / "ckpt", EvalBenchOptions(episode_length_s=2.5), 1, False, tmp_path / "out")
+    assert "--env.episode_length_s=2.5" in cmd
 
 
 @pytest.mark.slow
@@ -188,7 +197,7 @@ def test_eval_bench_times_lerobot_eval_per_batch_size(tmp_path):
     assert make_replay(["--syringe_ml=30", "--seed=0", f"--out={ckpt}"]) == 0
     out = tmp_path / "bench.json"
     assert bench.main([f"--eval={ckpt}", "--eval_options.batch_sizes=[1,2]", "--eval_options.num_episodes=2",
-                       f"--json={out}"]) == 0
+                       "--eval_options.episode_length_s=2", f"--json={out}"]) == 0
     res = json.loads(out.read_text())
     for name in ("eval.batch1.sync", "eval.batch2.sync", "eval.batch2.async"):
         assert res[f"{name}.trials_per_min"] > 0
@@ -237,3 +246,11 @@ def test_demos_bench_records_the_same_demonstrations_per_setting(tmp_path):
         "demos.png.target_5x_met",
         "demos.video.target_5x_reachable",
     } <= set(res)
+
+
+@pytest.mark.timeout(300)
+def test_launch_bench_starts_lerobot_eval_both_ways(tmp_path):
+    out = launch_bench.run_launch_bench(LaunchBenchOptions(runs=1))
+    assert set(out) == {"launch.subprocess_s", "launch.forkserver_s", "launch.forkserver_first_start_s",
+                        "launch.forkserver_speedup"}
+    assert out["launch.forkserver_speedup"] == out["launch.subprocess_s"] / out["launch.forkserver_s"]

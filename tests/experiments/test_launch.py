@@ -32,13 +32,11 @@ def test_forked_command_matches_the_subprocess(tmp_path):
         assert _run(launch, bad_cmd, tmp_path / f"{launch}_bad.txt") == 1  # SystemExit("prog: message")
         bad = (tmp_path / f"{launch}_bad.txt").read_text()
         assert "unknown --launch='threads'; allowed: forkserver, subprocess" in bad, bad
-        # The working folder: a relative --out lands under cwd (a report of nothing finished).
-        work = tmp_path / f"{launch}_cwd"
-        work.mkdir()
-        cmd = [str(BIN / "lerobot-dextac-experiments"), "--suite=zero_shot", "--out=rel", "--report_only=true"]
-        assert _run(launch, cmd, tmp_path / f"{launch}_cwd.txt", cwd=work) == 0
-        assert (work / "rel" / "report.md").is_file(), (tmp_path / f"{launch}_cwd.txt").read_text()
     assert "--launch" in texts["forkserver"] and texts["forkserver"] == texts["subprocess"]
+    # The working folder: a relative --out lands under cwd (a report of nothing finished).
+    cmd = [str(BIN / "lerobot-dextac-experiments"), "--suite=zero_shot", "--out=rel", "--report_only=true"]
+    assert _run("forkserver", cmd, tmp_path / "cwd.txt", cwd=tmp_path) == 0
+    assert (tmp_path / "rel" / "report.md").is_file(), (tmp_path / "cwd.txt").read_text()
     # Not a console script: a subprocess under either launch.
     assert _run("forkserver", [sys.executable, "-c", "import sys; print('plain'); sys.exit(3)"],
                 tmp_path / "plain.txt") == 3

@@ -20,35 +20,43 @@ EVAL_EPISODES=${EVAL_EPISODES:-6}
 EVAL_SEED=${EVAL_SEED:-1000}  # held out: demonstrations and tuning use seeds below 1000
 export MUJOCO_GL=${MUJOCO_GL:-egl} HF_HUB_OFFLINE=1 SVT_LOG=1
 
+# Each step's output goes to its log in $D; the screen shows one progress bar per step (examples/progress_step.py).
+step() { "$PY" examples/progress_step.py "$@" || exit 1; }
+
 rm -rf "$D"
 mkdir -p "$D"
 echo "== 1/4 recording $DEMO_EPISODES demonstrations (${SIZE} mL, seeds 0-$((DEMO_EPISODES - 1))) =="
-"$BIN/lerobot-dextac-demos" --sizes="[$SIZE]" --dataset.num_episodes="$DEMO_EPISODES" \
-  --dataset.root="$D/data/dextac_${SIZE}ml" --workers=2 > "$D/demos.log" 2>&1 || { tail -20 "$D/demos.log"; exit 1; }
-tail -1 "$D/demos.log"
+step --label="demonstrations" --total="$DEMO_EPISODES" --log="$D/demos.log" \
+  --lines="$D/data/.dextac_${SIZE}ml.parts/part*/meta/dextac_episodes.jsonl" -- \
+  "$BIN/lerobot-dextac-demos" --sizes="[$SIZE]" --dataset.num_episodes="$DEMO_EPISODES" \
+  --dataset.root="$D/data/dextac_${SIZE}ml" --workers=2
 
 LAST=$((EVAL_SEED + EVAL_EPISODES - 1))
 echo "== 2/4 one taught demonstration (seed 0) replayed by lerobot-eval, seeds $EVAL_SEED-$LAST, per controller mode =="
-"$BIN/lerobot-dextac-replay-policy" --syringe_ml="$SIZE" --seed=0 --out="$D/replay" > "$D/replay.log" 2>&1
+"$BIN/lerobot-dextac-replay-policy" --syringe_ml="$SIZE" --seed=0 --out="$D/replay" > "$D/replay.log" 2>&1 \
+  || { tail -20 "$D/replay.log"; exit 1; }
 for mode in position force force_cop; do
-  "$BIN/lerobot-eval" --policy.path="$D/replay" --policy.device=cpu --env.type=dextac_syringe \
+  step --label="replay, $mode" --total="$EVAL_EPISODES" --log="$D/eval_replay_$mode.log" \
+    --lines="$D/eval/replay_$mode/dextac_outcomes/*.jsonl" -- \
+    "$BIN/lerobot-eval" --policy.path="$D/replay" --policy.device=cpu --env.type=dextac_syringe \
     --env.syringe_ml="$SIZE" --env.controller.mode="$mode" --eval.n_episodes="$EVAL_EPISODES" --eval.batch_size=2 \
-    --seed="$EVAL_SEED" --output_dir="$D/eval/replay_$mode" > "$D/eval_replay_$mode.log" 2>&1 \
-    || { tail -20 "$D/eval_replay_$mode.log"; exit 1; }
-  echo "   $mode done"
+    --seed="$EVAL_SEED" --output_dir="$D/eval/replay_$mode"
 done
 
 echo "== 3/4 learned smoke run: dextac_act, $TRAIN_STEPS steps on the $DEMO_EPISODES demonstrations, then lerobot-eval =="
-"$BIN/lerobot-train" --config_path=configs/policy/dextac_act.yaml \
+step --label="training steps" --total="$TRAIN_STEPS" --log="$D/train.log" --last='step:([0-9]+) ' -- \
+  "$BIN/lerobot-train" --config_path=configs/policy/dextac_act.yaml \
   --dataset.repo_id="local/dextac_${SIZE}ml" --dataset.root="$D/data/dextac_${SIZE}ml" \
-  --output_dir="$D/train" --steps="$TRAIN_STEPS" --save_freq="$TRAIN_STEPS" --log_freq=50 \
-  --num_workers=0 --wandb.enable=false > "$D/train.log" 2>&1 || { tail -20 "$D/train.log"; exit 1; }
+  --output_dir="$D/train" --steps="$TRAIN_STEPS" --save_freq="$TRAIN_STEPS" --log_freq=10 \
+  --num_workers=0 --wandb.enable=false
 CKPT="$D/train/checkpoints/last/pretrained_model"
 # Eager inference: over a few episodes the one-off torch.compile (about 35 s per process) costs more than it saves.
-"$BIN/lerobot-eval" --policy.path="$CKPT" --policy.device=cpu --policy.compile_inference=false \
-  --env.type=dextac_syringe --env.syringe_ml="$SIZE" --env.controller.mode=force_cop \
-  --eval.n_episodes=2 --eval.batch_size=2 --seed="$EVAL_SEED" --output_dir="$D/eval/learned_smoke" \
-  > "$D/eval_learned.log" 2>&1 || { tail -20 "$D/eval_learned.log"; exit 1; }
+# No --env.controller.mode: the checkpoint's own (dextac_act.yaml's flags: force_cop).
+step --label="learned, force_cop" --total=2 --log="$D/eval_learned.log" \
+  --lines="$D/eval/learned_smoke/dextac_outcomes/*.jsonl" -- \
+  "$BIN/lerobot-eval" --policy.path="$CKPT" --policy.device=cpu --policy.compile_inference=false \
+  --env.type=dextac_syringe --env.syringe_ml="$SIZE" \
+  --eval.n_episodes=2 --eval.batch_size=2 --seed="$EVAL_SEED" --output_dir="$D/eval/learned_smoke"
 
 echo "== 4/4 outcome tables (F/P/S per syringe size; logs in $D/*.log) =="
 echo "-- the tactile ablation, one demonstration replayed on held-out seeds (w/o Tactile / w/o CoP / DexTac) --"

@@ -30,7 +30,8 @@ DEMO_SEED_BASE = 200_000
 EVAL_SEED_BASE = 300_000
 TRAIN_SIZES_ML = (30, 50, 60)
 ZERO_SHOT_SIZE_ML = 20
-NOT_IN_HASH = ("save_freq",)
+NOT_IN_HASH = ("save_freq", "render_hw")
+HASHED_WHEN_SET = ("policy_overrides",)  # in a stage's hash only when not empty: the paper's stages stay as they were
 TRAIN_REPO_ID = "local/dextac_experiment"
 
 
@@ -51,6 +52,11 @@ class Scale:
     compile_inference: bool = True
     # Training checkpoints every this many steps: a stopped training resumes from the last one.
     save_freq: int = 500
+    # Further lerobot-train flags of every network (a smaller transformer where a run only checks the plumbing);
+    # empty: the paper's network, as the policy configs give it.
+    policy_overrides: tuple[str, ...] = ()
+    # lerobot-eval's video frame size (--env.render_height/width), pixels; None: the env's 480x640. Videos only.
+    render_hw: tuple[int, int] | None = None
 
     def trials(self, size_ml: int) -> int:
         """Evaluation trials at one syringe size (the unseen zero-shot size has its own count)."""
@@ -62,7 +68,12 @@ SCALES: dict[str, Scale] = {
     # about success rates.
     "smoke": Scale(demos_per_size=1, demo_max_frames=45, train_steps=4, batch_size=2, trials_per_size=1,
                    zero_shot_trials=1, episode_length_s=1.0, eval_batch_size=1, image_hw=(48, 64),
-                   compile_inference=False, save_freq=2),
+                   compile_inference=False, save_freq=2, render_hw=(96, 128),
+                   # The transformer of the tests' tiny network (ResNet-18 stays): a 29M-parameter checkpoint
+                   # (330 MB with its optimizer state) written twice per smoke training is most of its time.
+                   policy_overrides=("--policy.dim_model=32", "--policy.n_heads=2", "--policy.dim_feedforward=64",
+                                     "--policy.n_encoder_layers=1", "--policy.n_vae_encoder_layers=1",
+                                     "--policy.latent_dim=8")),
     "small": Scale(demos_per_size=6, demo_max_frames=None, train_steps=300, batch_size=8, trials_per_size=5,
                    zero_shot_trials=5, episode_length_s=15.0, eval_batch_size=5),
     "paper": Scale(demos_per_size=30, demo_max_frames=None, train_steps=2000, batch_size=8, trials_per_size=20,
@@ -166,8 +177,9 @@ def make_plan(scale_name: str, out: Path, workers: int = 1, device: str = "cpu",
     # never reused, so one run's tables never mix two physics.
     from lerobot_dextac.sim.physics_version import physics_version
 
-    common = {"scale": {k: v for k, v in asdict(scale).items() if k not in NOT_IN_HASH},
-              "physics_version": physics_version()}
+    hashed = {k: v for k, v in asdict(scale).items()
+              if k not in NOT_IN_HASH and not (k in HASHED_WHEN_SET and not v)}
+    common = {"scale": hashed, "physics_version": physics_version()}
     return Plan(scale_name, scale, common, Path(out), workers, device, eval_batch_size)
 
 
@@ -247,6 +259,12 @@ def dataset_stage(plan: Plan, name: str, groups: list[list[Stage]], per_group: i
         cfg["episodes_per_size"] = per_group
 
     def run_dataset(d: Path, st: Stage):
+        from lerobot_dextac.lerobot_compat import fast_episode_writes
+
+        with fast_episode_writes():  # LeRobot's writer, the same files, without rereading every stats column
+            _aggregate_and_filter(d, st)
+
+    def _aggregate_and_filter(d: Path, st: Stage):
         from lerobot_dextac.datasets.sample_filter import filter_dataset
         from lerobot_dextac.lerobot_compat import aggregate_datasets  # LeRobot's, arrays kept (see there)
 
@@ -318,6 +336,7 @@ def train_stage(plan: Plan, name: str, yaml: str, dataset: Stage, seed: int = TR
                 "--num_workers=0",
                 "--wandb.enable=false",
                 f"--seed={seed}",
+                *scale.policy_overrides,
             ]
             if plan.device != "cpu":  # the configs' own device is cpu
                 cmd += [f"--policy.device={plan.device}"]
@@ -365,6 +384,8 @@ def eval_stage(plan: Plan, name: str, policy: PolicyRun, train: Stage, size: int
             f"--env.tactile_width={scale.image_hw[1]}",
             f"--env.episode_length_s={scale.episode_length_s}",
             *(f"--env.{k}={v}" for k, v in env_args.items()),
+            *([] if scale.render_hw is None else [f"--env.render_height={scale.render_hw[0]}",
+                                                  f"--env.render_width={scale.render_hw[1]}"]),
         ]
 
         def part(seed: int, n: int, output_dir: Path) -> list[str]:

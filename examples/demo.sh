@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job on the simulated hand, end to end (run by `make demo`), in about 12 minutes on 2 CPU cores:
+# The main job on the simulated hand, end to end (run by `make demo`), in about 9 minutes on 2 CPU cores with bf16 units (install included; docs/speed.md):
 #   1. record demonstrations by (scripted) hand-by-hand teaching,
 #   2. the paper's tactile ablation without learning: one taught demonstration replayed by lerobot-eval on
 #      held-out seeds under each controller mode (position = w/o Tactile, force = w/o CoP, force_cop = DexTac),

@@ -7,8 +7,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import pytest  # noqa: E402
-
-HW = (24, 32)  # (height, width) of every camera in these tests: rendering cost stays small
+from env_test_sizes import HW  # noqa: E402,F401  (the fixtures' size; tests import it from env_test_sizes)
 
 
 @pytest.fixture(scope="session")

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import HW
+from env_test_sizes import HW
 from lerobot.configs import FeatureType
 from lerobot.envs.configs import EnvConfig
 from lerobot.envs.utils import env_to_policy_features, preprocess_observation

@@ -128,10 +128,30 @@ def build_dextac_rollout_context(original, cfg, shutdown_event, teleop_action_pr
             default_o, steps=[*default_o.steps, DextacRobotFeaturesStep(observation=obs_features)])
     if robot_action_processor is None:
         robot_action_processor = default_r
-    with _chunk_anchored_processors():
+    with _chunk_anchored_processors(), _without_action_order_warning():
         ctx = original(cfg, shutdown_event, teleop_action_processor, robot_action_processor,
                        robot_observation_processor)
     return _complete_context(ctx, action_features)
+
+
+class _ActionOrderWarningFilter(logging.Filter):
+    """Drops LeRobot's "policy.action_feature_names length (20) != dataset action dim (11)": it compares the
+    policy's 20 names with the 11 ``.pos`` keys LeRobot keeps, and :func:`_complete_context` then restores the 20,
+    so the warning would tell the user of a mismatch that does not reach the hand."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith("policy.action_feature_names length")
+
+
+@contextmanager
+def _without_action_order_warning():
+    context_logger = logging.getLogger("lerobot.rollout.context")
+    quiet = _ActionOrderWarningFilter()
+    context_logger.addFilter(quiet)
+    try:
+        yield
+    finally:
+        context_logger.removeFilter(quiet)
 
 
 def _complete_context(ctx, action_features: dict):

@@ -4,6 +4,7 @@ all 20 channels, and RTC / DAgger are refused with a message naming lerobot-dext
 
 from __future__ import annotations
 
+import logging
 import sys
 
 import numpy as np
@@ -123,7 +124,17 @@ def test_stock_lerobot_rollout_sends_the_policys_force_and_cop_to_the_controller
     monkeypatch.setattr(TactileController, "step", recording_step)
 
     # Base strategy, sync inference: every policy action goes through send_action to the controller.
-    _lerobot_rollout([*ROBOT, f"--policy.path={tiny_checkpoint}", "--strategy.type=base", "--duration=3"])
+    # On the logger itself: lerobot-rollout's init_logging replaces the root logger's handlers (caplog's too).
+    context_logger, seen = logging.getLogger("lerobot.rollout.context"), []
+    handler = logging.Handler()
+    handler.emit = lambda record: seen.append(record.getMessage())
+    context_logger.addHandler(handler)
+    try:
+        _lerobot_rollout([*ROBOT, f"--policy.path={tiny_checkpoint}", "--strategy.type=base", "--duration=3"])
+    finally:
+        context_logger.removeHandler(handler)
+    # LeRobot's action-order warning compares the 11 .pos keys it keeps with the policy's 20; the 20 reach the hand.
+    assert seen and not [m for m in seen if "action_feature_names length" in m], seen
     n = len(policy_actions)
     assert n >= 1 and len(controller_actions) >= n  # wall-clock loop: few ticks on a loaded 2-core machine
     policy = np.stack(policy_actions)

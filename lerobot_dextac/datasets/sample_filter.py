@@ -85,8 +85,7 @@ def filter_dataset(
     """
     from lerobot.datasets import LeRobotDataset
 
-    from lerobot_dextac.datasets.card import write_card
-    from lerobot_dextac.datasets.schema import BIOTIP_META, DEFAULT_KEYS, EPISODES_META, read_episode_log
+    from lerobot_dextac.datasets.schema import DEFAULT_KEYS, read_episode_log
 
     src_root, dst_root = Path(src_root), Path(dst_root)
     if dst_root.exists() and any(dst_root.iterdir()):
@@ -102,13 +101,7 @@ def filter_dataset(
         if unknown:
             raise ValueError(f"episodes {unknown} are not in {str(src_root)!r} (it has {len(source_episodes)})")
         source_episodes = sorted(set(episodes))
-    features = {k: dict(v) for k, v in src.meta.features.items() if k not in DEFAULT_KEYS}
-    src_videos = any(v["dtype"] == "video" for v in features.values())
-    use_videos = src_videos if use_videos is None else bool(use_videos)
-    for ft in features.values():
-        if ft["dtype"] in ("image", "video") and ft["dtype"] != ("video" if use_videos else "image"):
-            ft["dtype"] = "video" if use_videos else "image"
-            ft.pop("info", None)  # codec facts of the source's videos; LeRobot writes the new ones
+    features, src_videos, use_videos = _output_features(src.meta.features, DEFAULT_KEYS, use_videos)
     if dst_root.is_dir():
         dst_root.rmdir()
     dst = LeRobotDataset.create(
@@ -145,16 +138,8 @@ def filter_dataset(
                 # Image datasets: read the stored PNGs straight from the table (LeRobot's __getitem__ turns
                 # them into float CHW tensors, several times slower here); videos need LeRobot's decoder.
                 item = src[int(r)] if src_videos else raw[int(r)]
-                frame = {"task": item["task"] if src_videos else tasks[int(item["task_index"])]}
-                for k, ft in features.items():
-                    v = item[k]
-                    if ft["dtype"] in ("image", "video"):
-                        frame[k] = _to_hwc_uint8(v)
-                    else:
-                        frame[k] = (v.numpy() if hasattr(v, "numpy") else np.asarray(v, dtype=ft["dtype"])).astype(
-                            ft["dtype"]
-                        )
-                dst.add_frame(frame)
+                task = item["task"] if src_videos else tasks[int(item["task_index"])]
+                dst.add_frame(_frame(item, features, task))
             dst.save_episode()
             summary["kept_frames"] += int(len(rows))
             summary["episodes"].append({"src_episode": ep, "kept": int(len(rows)), "of": total})
@@ -166,17 +151,51 @@ def filter_dataset(
         raise
     finally:
         dst.finalize()
+    _write_sidecars(src_root, dst_root, dst.repo_id, new_log, summary, src.fps)
+    return summary
+
+
+def _output_features(src_features: dict, default_keys, use_videos: bool | None) -> tuple[dict, bool, bool]:
+    """The filtered dataset's features (the source's, images stored as ``use_videos`` says; None: as the source),
+    whether the source stores video, and whether the output does."""
+    features = {k: dict(v) for k, v in src_features.items() if k not in default_keys}
+    src_videos = any(v["dtype"] == "video" for v in features.values())
+    use_videos = src_videos if use_videos is None else bool(use_videos)
+    for ft in features.values():
+        if ft["dtype"] in ("image", "video") and ft["dtype"] != ("video" if use_videos else "image"):
+            ft["dtype"] = "video" if use_videos else "image"
+            ft.pop("info", None)  # codec facts of the source's videos; LeRobot writes the new ones
+    return features, src_videos, use_videos
+
+
+def _frame(item: dict, features: dict, task: str) -> dict:
+    """One source row as ``add_frame`` takes it: images HWC uint8, the rest in its feature's dtype."""
+    frame = {"task": task}
+    for k, ft in features.items():
+        v = item[k]
+        if ft["dtype"] in ("image", "video"):
+            frame[k] = _to_hwc_uint8(v)
+        else:
+            frame[k] = (v.numpy() if hasattr(v, "numpy") else np.asarray(v, dtype=ft["dtype"])).astype(ft["dtype"])
+    return frame
+
+
+def _write_sidecars(src_root: Path, dst_root: Path, repo_id: str, new_log: list[dict], summary: dict,
+                    fps: int) -> None:
+    """The BioTip parameters and the per-episode log carried over, and the dataset card saying what was kept."""
+    from lerobot_dextac.datasets.card import write_card
+    from lerobot_dextac.datasets.schema import BIOTIP_META, EPISODES_META
+
     if (src_root / BIOTIP_META).is_file():
         (dst_root / BIOTIP_META).write_text((src_root / BIOTIP_META).read_text())
     if new_log:
         (dst_root / EPISODES_META).write_text("".join(json.dumps(e) + "\n" for e in new_log))
     write_card(
         dst_root,
-        repo_id=dst.repo_id,
+        repo_id=repo_id,
         episodes=new_log or None,
         notes=f"Filtered with the DexTac sample filter: frames whose largest joint change "
-        f"|action - state| is below {threshold_deg} deg were dropped "
+        f"|action - state| is below {summary['threshold_deg']} deg were dropped "
         f"({summary['kept_frames']} of {summary['src_frames']} frames kept). Timestamps are re-indexed "
-        f"at {src.fps} Hz, so they no longer equal the recording time.",
+        f"at {fps} Hz, so they no longer equal the recording time.",
     )
-    return summary

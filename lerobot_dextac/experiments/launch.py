@@ -13,6 +13,7 @@ console script of this environment (and every command under ``--launch=subproces
 from __future__ import annotations
 
 import atexit
+import logging
 import multiprocessing
 import os
 import subprocess
@@ -87,6 +88,9 @@ class Launcher:
 
     def __init__(self, launch: str = "forkserver"):
         self.launch = check_launch(launch)
+        if self.launch == "forkserver" and "forkserver" not in multiprocessing.get_all_start_methods():
+            logging.getLogger(__name__).warning("no forkserver on this platform: every command starts as a subprocess")
+            self.launch = "subprocess"
         self._ctx = None
 
     def _forkserver(self):

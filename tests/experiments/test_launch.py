@@ -52,3 +52,10 @@ def test_a_failed_forked_command_fails_its_stage_naming_it(tmp_path):
     assert st.commands == [cmd]
     with pytest.raises(ValueError, match="unknown launch 'threads'; allowed: forkserver, subprocess"):
         Launcher("threads")
+
+
+def test_without_a_forkserver_every_command_is_a_subprocess(monkeypatch):
+    import multiprocessing
+
+    monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])  # as on Windows
+    assert Launcher("forkserver").launch == "subprocess"

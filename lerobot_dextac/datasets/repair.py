@@ -252,10 +252,7 @@ class _Repair:
 
 def repair_dataset(root: str | Path) -> dict:
     """Repair ``root`` in place; returns what was kept, rebuilt and moved aside. Idempotent."""
-    import pyarrow.compute as pc
-    import pyarrow.parquet as pq
-    from lerobot.datasets.compute_stats import aggregate_stats
-    from lerobot.datasets.io_utils import write_info, write_stats
+    from lerobot.datasets.io_utils import load_info
 
     from lerobot_dextac.datasets.schema import EPISODES_META
 
@@ -265,32 +262,72 @@ def repair_dataset(root: str | Path) -> dict:
     job = _Repair(root)
     before = job.info.total_episodes
     job.salvage_data_files()
-    episodes_dir = root / "meta" / "episodes"
+    rows = _metadata_rows(job)
+    on_disk = job.data_by_episode()
+    kept = _whole_episodes(job, rows, on_disk)
+    n = len(kept)
+    log = root / EPISODES_META
+    log_lines = [ln for ln in log.read_text().splitlines() if ln.strip()] if log.is_file() else None
+    logged = None if log_lines is None else {json.loads(ln)["episode_index"] for ln in log_lines}
+    _keep_metadata_of(job, kept)
+    rebuilt = job.rebuild(n, kept[-1] if kept else None, on_disk, logged)
+    total = n + rebuilt
+    dropped = sorted(({r["episode_index"] for r in rows} | set(on_disk) | set(range(before))) - set(range(total)))
+    _keep_data_of(job, on_disk, total)
+    dropped = sorted(set(dropped) | set(_set_aside_unfinished_images(job, total)))
+    if log_lines is not None:
+        log.write_text("".join(ln + "\n" for ln in log_lines if json.loads(ln)["episode_index"] < total))
+    info = load_info(root)
+    return {
+        "root": str(root),
+        "episodes": total,
+        "frames": info.total_frames,
+        "info_said": before,
+        "rebuilt_episodes": list(range(n, total)),
+        "salvaged": job.salvaged,
+        "dropped_episodes": dropped,
+        "moved_aside": job.moved,
+    }
+
+
+def _metadata_rows(job: _Repair) -> list[dict]:
+    """The episode metadata rows that can be read, by episode index; unreadable files go aside (their rows are
+    rebuilt from the data)."""
+    import pyarrow.parquet as pq
+
+    episodes_dir = job.root / "meta" / "episodes"
     for path in sorted(episodes_dir.rglob("*.parquet")) if episodes_dir.is_dir() else []:
         if not _readable(path):
-            job.move_aside(path)  # its rows are rebuilt from the data below
+            job.move_aside(path)
     rows = []
-    for path in sorted((root / "meta" / "episodes").rglob("*.parquet")):
+    for path in sorted(episodes_dir.rglob("*.parquet")):
         rows += pq.read_table(path).to_pylist()
-    rows.sort(key=lambda r: r["episode_index"])
-    on_disk = job.data_by_episode()
+    return sorted(rows, key=lambda r: r["episode_index"])
+
+
+def _whole_episodes(job: _Repair, rows: list[dict], on_disk: dict) -> list[dict]:
+    """The metadata rows, from the first, of episodes whose data is whole on disk where the row says."""
     kept = []
     for want, row in enumerate(rows):
-        data_file = root / job.info.data_path.format(
+        data_file = job.root / job.info.data_path.format(
             chunk_index=row["data/chunk_index"], file_index=row["data/file_index"]
         )
         have = on_disk.get(want)
         if row["episode_index"] != want or have is None or have[0] != data_file or have[1].num_rows != row["length"]:
             break  # the first episode not fully on disk: it and everything after it are unfinished
         kept.append(row)
-    n = len(kept)
-    log = root / EPISODES_META
-    log_lines = [ln for ln in log.read_text().splitlines() if ln.strip()] if log.is_file() else None
-    logged = None if log_lines is None else {json.loads(ln)["episode_index"] for ln in log_lines}
+    return kept
 
-    # Metadata rows beyond the kept ones belong to episodes that are not whole on disk: set them aside
-    # before the rebuild appends rows for the episodes that are.
-    for path in sorted((root / "meta" / "episodes").rglob("*.parquet")):
+
+def _keep_metadata_of(job: _Repair, kept: list[dict]) -> None:
+    """Metadata rows beyond the kept ones belong to episodes that are not whole on disk: set them aside before
+    the rebuild appends rows for the episodes that are; info and stats then say the kept episodes."""
+    import pyarrow.parquet as pq
+    from lerobot.datasets.compute_stats import aggregate_stats
+    from lerobot.datasets.io_utils import write_info, write_stats
+
+    n = len(kept)
+    for path in sorted((job.root / "meta" / "episodes").rglob("*.parquet")):
         table = pq.read_table(path)
         eps = table.column("episode_index").to_pylist()
         if eps and min(eps) >= n:
@@ -301,17 +338,19 @@ def repair_dataset(root: str | Path) -> dict:
     job.info.total_episodes = n
     job.info.total_frames = int(sum(r["length"] for r in kept))
     job.info.splits = {"train": f"0:{n}"}
-    write_info(job.info, root)
+    write_info(job.info, job.root)
     if kept:
-        write_stats(aggregate_stats([_episode_stats(r) for r in kept]), root)
-    elif (root / "meta" / "stats.json").is_file():
-        job.move_aside(root / "meta" / "stats.json")
+        write_stats(aggregate_stats([_episode_stats(r) for r in kept]), job.root)
+    elif (job.root / "meta" / "stats.json").is_file():
+        job.move_aside(job.root / "meta" / "stats.json")
 
-    rebuilt = job.rebuild(n, kept[-1] if kept else None, on_disk, logged)
-    total = n + rebuilt
-    dropped = sorted(({r["episode_index"] for r in rows} | set(on_disk) | set(range(before))) - set(range(total)))
-    # Data rows of episodes not kept: files holding only those go aside; a file mixing them with kept
-    # episodes keeps the kept rows (the whole file is copied aside first).
+
+def _keep_data_of(job: _Repair, on_disk: dict, total: int) -> None:
+    """Data rows of episodes not kept: files holding only those go aside; a file mixing them with kept episodes
+    keeps the kept rows (the whole file is copied aside first)."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
     episodes_in: dict[Path, list[int]] = {}
     for ep, (path, _) in on_disk.items():
         episodes_in.setdefault(path, []).append(ep)
@@ -327,25 +366,14 @@ def repair_dataset(root: str | Path) -> dict:
                 compression="snappy",
                 use_dictionary=True,
             )
-    # Frames an unfinished episode left for the image writer / video encoder.
-    images = root / "images"
+
+
+def _set_aside_unfinished_images(job: _Repair, total: int) -> list[int]:
+    """Frames an unfinished episode left for the image writer / video encoder go aside; returns their episodes."""
+    images = job.root / "images"
+    dropped = []
     for folder in sorted(images.glob("*/episode-*")) if images.is_dir() else []:
         if int(folder.name.split("-")[1]) >= total:
             dropped.append(int(folder.name.split("-")[1]))
             job.move_aside(folder)
-    dropped = sorted(set(dropped))
-    if log_lines is not None:
-        log.write_text("".join(ln + "\n" for ln in log_lines if json.loads(ln)["episode_index"] < total))
-    from lerobot.datasets.io_utils import load_info
-
-    info = load_info(root)
-    return {
-        "root": str(root),
-        "episodes": total,
-        "frames": info.total_frames,
-        "info_said": before,
-        "rebuilt_episodes": list(range(n, total)),
-        "salvaged": job.salvaged,
-        "dropped_episodes": dropped,
-        "moved_aside": job.moved,
-    }
+    return dropped

@@ -36,6 +36,12 @@ class SharedWorld:
     def empty(self) -> bool:
         return self.backend is None and self.teleop_type is None
 
+    @property
+    def hears_episodes(self) -> bool:
+        """Whether lerobot-record's episode announcements reach this world: a teaching session (a teleoperator)
+        or a simulated hand (each deployment episode on its own seed)."""
+        return self.teleop_type is not None or isinstance(self.backend, SimHandBackend)
+
 
 _WORLDS: dict[str, SharedWorld] = {}
 
@@ -93,7 +99,7 @@ SILENT_LISTENER_WARN_S = 20.0
 def _episode_announced(index: int) -> None:
     _ANNOUNCEMENTS_SEEN["any"] = True
     for world in _WORLDS.values():
-        if world.teleop_type is not None or isinstance(world.backend, SimHandBackend):
+        if world.hears_episodes:
             world.extra["episode_announced"] = index
 
 
@@ -107,7 +113,7 @@ def ensure_episode_listener() -> None:
 
 
 def remove_episode_listener() -> None:
-    if not any(w.teleop_type or isinstance(w.backend, SimHandBackend) for w in _WORLDS.values()):
+    if not any(w.hears_episodes for w in _WORLDS.values()):
         from lerobot_dextac.lerobot_compat import stop_listening_for_episode_announcements
 
         stop_listening_for_episode_announcements()

@@ -5,11 +5,24 @@ whose field comments are the help text."""
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass, field
 
-from lerobot_dextac.cli_args import parse_cli  # noqa: F401 (the tools import it from here)
+from lerobot_dextac.cli_args import parse_cli as parse_draccus_cli
 from lerobot_dextac.task_settings import SYRINGE_SIZES_ML as SIZES_ML
 from lerobot_dextac.task_settings import check_sizes
+
+
+def parse_cli[T](config_cls: type[T], argv: list[str] | None, prog: str) -> T:
+    """The tool's config from its draccus flags, its 0.1.0 argparse flags still taken with a deprecation
+    message this release (``_legacy_flags``)."""
+    from lerobot_dextac.scripts._legacy_cli import rewrite_legacy_flags
+    from lerobot_dextac.scripts._legacy_flags import LEGACY_FLAGS
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    if prog in LEGACY_FLAGS:
+        args = rewrite_legacy_flags(args, config_cls, LEGACY_FLAGS[prog], prog)
+    return parse_draccus_cli(config_cls, args, prog)
 
 
 def default_workers() -> int:

@@ -73,16 +73,27 @@ def add_views_to_live_display(views: list) -> bool:
 # a robot feature whose value is a dataset feature spec (``{"dtype", "shape", "names"}``) becomes the
 # dataset feature ``observation.<key>`` and its value is copied into the frame; listeners registered with
 # :func:`on_record_dataset` see the dataset once it is created or resumed, before the first episode.
+# With ``--display_data``, ``log_visualization_data`` is wrapped too: LeRobot's rerun logger draws any 2-D
+# array as an image and logs a 1-D one as one series per element, so a (415, 3) marker cloud would be a grey
+# 415x3 picture and a marker mask 415 plotted series. Such specs are left out of the display (the robot
+# draws the clouds itself as 3-D points); a 1-D spec with a name per element (the CoP flags) is shown.
 
 _RECORD_MODULE = "lerobot.scripts.lerobot_record"
 _RECORD_NAMES = ("aggregate_pipeline_dataset_features", "combine_feature_dicts", "build_dataset_frame",
-                 "VideoEncodingManager")
+                 "VideoEncodingManager", "log_visualization_data")
 _DATASET_LISTENERS: dict[int, Callable] = {}
+_NOT_DISPLAYED: set[str] = set()  # robot feature keys of array specs LeRobot's live display cannot draw
 
 
 def is_feature_spec(value) -> bool:
     """A robot feature declared as a ready dataset feature (an array of a given dtype and shape)."""
     return isinstance(value, dict) and "dtype" in value and "shape" in value
+
+
+def is_named_vector(spec: dict) -> bool:
+    """A 1-D array spec with a name per element: LeRobot's live display plots it as one series per name."""
+    names = spec.get("names")
+    return len(spec["shape"]) == 1 and names is not None and len(names) == spec["shape"][0]
 
 
 def on_record_dataset(key: int, callback: Callable | None) -> None:
@@ -112,6 +123,7 @@ def install_record_array_features() -> bool:
     mod.combine_feature_dicts = _passing_unnamed_arrays(mod.combine_feature_dicts)
     mod.build_dataset_frame = _with_array_values(mod.build_dataset_frame)
     mod.VideoEncodingManager = _announcing_dataset(mod.VideoEncodingManager)
+    mod.log_visualization_data = _without_undrawable_arrays(mod.log_visualization_data)
     mod._dextac_array_features = True
     return True
 
@@ -128,6 +140,7 @@ def _with_feature_specs(original):
         obs_type = PipelineFeatureType.OBSERVATION
         transformed = pipeline.transform_features(initial_features).get(obs_type, {})
         specs = {k: v for k, v in transformed.items() if is_feature_spec(v)}
+        _NOT_DISPLAYED.update(k for k, v in specs.items() if not is_named_vector(v))
         if patterns is not None:
             specs = {k: v for k, v in specs.items() if any(re.search(p, k) for p in patterns)}
         if not specs:
@@ -185,6 +198,21 @@ def _with_array_values(original):
         return frame
 
     return build_dataset_frame
+
+
+def _without_undrawable_arrays(original):
+    import functools
+
+    from lerobot.utils.constants import OBS_STR
+
+    @functools.wraps(original)
+    def log_visualization_data(*args, observation=None, **kwargs):
+        if observation and _NOT_DISPLAYED:
+            observation = {k: v for k, v in observation.items()
+                           if k not in _NOT_DISPLAYED and k.removeprefix(f"{OBS_STR}.") not in _NOT_DISPLAYED}
+        return original(*args, observation=observation, **kwargs)
+
+    return log_visualization_data
 
 
 def _announcing_dataset(original):

@@ -118,10 +118,15 @@ def test_displacement_colours():
 
 
 def test_display_data_logs_tactile_images_and_force(tmp_path):
-    """What --display_data does with our observation: LeRobot's own rerun logger, into a file sink."""
+    """What --display_data does with our observation: lerobot-record's display call (LeRobot's rerun logger,
+    with the marker arrays it would draw as 415x3 images and 415 series left out), into a file sink."""
+    import lerobot.scripts.lerobot_record as lerobot_record
     import rerun as rr
+    from lerobot.datasets import create_initial_features
+    from lerobot.processor import make_default_processors
     from lerobot.utils.rerun_visualization import log_rerun_data
 
+    from lerobot_dextac.lerobot_compat.recording import install_record_array_features
     from lerobot_dextac.robots.gex_dextac.config_gex_dextac import GexDextacConfig
     from lerobot_dextac.robots.gex_dextac.gex_dextac import GexDextac
     from lerobot_dextac.teleoperators.gex_kinesthetic.config_gex_kinesthetic import GexKinestheticConfig
@@ -132,6 +137,10 @@ def test_display_data_logs_tactile_images_and_force(tmp_path):
     teleop.connect()
     robot.connect()
     rrd = tmp_path / "display.rrd"
+    assert install_record_array_features()
+    _, _, obs_pipeline = make_default_processors()
+    lerobot_record.aggregate_pipeline_dataset_features(  # as record() folds the robot's features
+        pipeline=obs_pipeline, initial_features=create_initial_features(observation=robot.observation_features))
     try:
         rr.init("display_test")
         rr.save(str(rrd))
@@ -140,7 +149,7 @@ def test_display_data_logs_tactile_images_and_force(tmp_path):
             obs = robot.get_observation()
             act = teleop.get_action()
             robot.send_action(act)
-            log_rerun_data(observation=obs, action=act)
+            lerobot_record.log_visualization_data("rerun", observation=obs, action=act)
         rr.disconnect()
     finally:
         robot.disconnect()
@@ -151,8 +160,10 @@ def test_display_data_logs_tactile_images_and_force(tmp_path):
     text = subprocess.run([cli, "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=60,
                           env={**os.environ, "RERUN_ANALYTICS": "0"}).stdout
     for entity in ("observation.thumb_tactile_left", "observation.thumb.force_n", "observation.index.cop_x_mm",
-                   "action.middle.force_n", "/tactile/thumb/markers", "/tactile/middle/cop"):  # + the robot's clouds
+                   "action.middle.force_n", "/tactile/thumb/markers", "/tactile/middle/cop",  # + the robot's clouds
+                   "observation.tactile.cop_valid"):
         assert entity in text, entity
+    assert "markers_disp_10um" not in text and "markers_valid" not in text  # drawn as 3-D points instead
     tables = subprocess.run([cli, "rrd", "print", "-vvv", str(rrd)], capture_output=True, text=True,
                             timeout=60, env={**os.environ, "RERUN_ANALYTICS": "0"}).stdout
     assert "[thumb markers]" in tables, "the marker-cloud views were not added to LeRobot's live layout"

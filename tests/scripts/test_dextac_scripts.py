@@ -103,9 +103,9 @@ def test_viz_cli_saves_under_lerobot_dataset_viz_names(cli_demos, tmp_path, caps
         (["--web_port=70000"], r"--web_port=70000 is not a TCP port \(1..65535\)"),
         (["--grpc_port=9090"], "--web_port and --grpc_port are both 9090"),
         (["--every=0"], "--every must be >= 1"),
-        (["--episode=1"], None),  # the old argparse spelling is gone
+        (["--episode=-1"], "--episode_index must be >= 0, got -1"),  # 0.1.0's spelling, deprecated, still checked
     ]:
-        with pytest.raises(SystemExit, match=None if message is None else rf"^lerobot-dextac-viz: {message}"):
+        with pytest.raises(SystemExit, match=rf"^lerobot-dextac-viz: {message}"):
             viz.main(["--root=r", *bad])
 
 

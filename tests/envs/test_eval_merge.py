@@ -98,5 +98,7 @@ def test_merge_cli_flags(tmp_path, capsys):
         main(["--parts=[]", f"--output_dir={tmp_path / 'x'}"])
     with pytest.raises(SystemExit, match=r"^lerobot-dextac-merge-eval: .*`output_dir`"):
         main([f"--parts=[{a}]"])
-    with pytest.raises(SystemExit, match=r"^lerobot-dextac-merge-eval: .*'a_dir'"):
-        main(["--parts=a_dir", f"--output_dir={tmp_path / 'x'}"])  # a list needs brackets
+    capsys.readouterr()
+    # Without brackets: 0.1.0's one-item form, still taken (deprecated); then refused as no eval folder.
+    assert main(["--parts=a_dir", f"--output_dir={tmp_path / 'x'}"]) == 1
+    assert "a_dir has no eval_info.json" in capsys.readouterr().err

@@ -18,10 +18,11 @@ DEFAULT_MODE = "force_cop"  # the paper's DexTac
 FORCE_DIRECTIONS: tuple[str, ...] = ("sensor_z", "contact_normal")
 # Joint-stiffness scale per finger (thumb, index, middle) against the MJCF's servo gain, estimated from
 # position-controlled pushes (median of 40 runs: `lerobot-dextac-estimate-stiffness --seeds=10`, all
-# sizes, tuning seeds 0-9, on the physics with the validated contact settings). The fit sees only the
-# BioTip's normal force, so it is off the simulated servos' true 1.0 (thumb above, index and middle below):
-# the controller works with an estimated K, as on the real hand.
-ESTIMATED_FINGER_KP_SCALE: tuple[float, float, float] = (1.163, 0.696, 0.805)
+# sizes, tuning seeds 0-9, on the physics with the validated contact settings and the sourced flanges and
+# presses, which put the index and middle contacts on the flange's edge). The fit sees only the BioTip's
+# normal force, so it is off the simulated servos' true 1.0 (thumb above, index and middle below): the
+# controller works with an estimated K, as on the real hand.
+ESTIMATED_FINGER_KP_SCALE: tuple[float, float, float] = (1.177, 0.608, 0.599)
 
 
 @dataclass

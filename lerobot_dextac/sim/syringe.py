@@ -4,17 +4,23 @@ Syringe frame S (metres): origin at the centre of the finger flange's distal fac
 and middle fingers press on, needle side), +z along the barrel axis towards the needle. The plunger's
 thumb rest face starts at z = -rest_gap_m and travels +z by ``stroke_m`` to its stop.
 
-Figures chosen and why:
-- barrel radii follow common 20/30/60 mL syringes (inner diameter 19.1, 21.7, 26.7, 29.0 mm for
-  20/30/50/60 mL) with a 1.4 mm wall. Departure: these are typical values of common disposable syringes,
-  not figures copied from one manufacturer's datasheet (none could be retrieved where this was written);
-  the paper does not name its syringes' make. The results' sensitivity to the press and barrel is in
-  docs/physics.md (press friction, pose offsets against the press's edge);
-- the thumb press is a flat disc 1.5 mm thick with a square edge, as wide as the barrel's outer
-  diameter (21.9, 24.5, 29.5, 31.8 mm for 20/30/50/60 mL), the shape of common disposable syringes'
-  thumb presses. Departure: real presses are often slightly dished or ribbed; a flat disc is the
-  conservative choice (no shape helps the thumb stay centred, none pushes it off). Earlier versions used
-  a 3 mm high dome of radius 6-11 mm, which made the dome itself the slip mechanism;
+Figures chosen and why (each with its source in docs/physics.md, "Every figure of the syringe task"):
+- inner diameters 19.1 / 21.7 / 26.7 mm for 20 / 30 / 50 mL are BD Plastipak's (KD Scientific / Harvard
+  Apparatus charts; 26.7 mm is BD's 60 mL bore, taken for 50 mL); 60 mL's 29.0 mm is an estimate between
+  Braun Omnifix 50 mL (29.2) and Terumo 60 mL (29.7). The paper does not name its syringes' make;
+- the wall gives the outer diameters of the open syringe-actuator project (uwo-fast/syringe-actuator):
+  20.9 mm measured on a 20 mL syringe (0.95 mm wall), 23.77 mm quoted for 30 mL (1.04 mm), 29.5 mm for
+  50/60 mL (1.4 mm on the 26.7 mm bore; the same 1.4 mm wall on the modelled 60 mL bore, an estimate);
+- the thumb press is a flat disc with a square edge: 20.9 x 1.4 mm measured (20 mL), 26.0 x 1.8 and
+  31.0 x 2.0 mm (30 and 50 mL, that project's estimates), and for 60 mL 33.3 x 2.0 mm, the 50/60 mL
+  figure widened by the modelled barrel's 2.3 mm larger outer diameter (an estimate). Flat, because no
+  source for a ribbed or dished shape was found and a flat disc neither centres the thumb nor pushes it
+  off; an earlier 3 mm dome smaller than the barrel was itself the slip mechanism;
+- the finger flange: 36.3 x 24.2 x 1.6 mm measured (20 mL), 44 x 27.5 x 1.8 and 53 x 33.2 x 2.2 mm
+  (30 and 50 mL, estimates of the same project), 55.3 x 35.5 x 2.2 mm for 60 mL (widened as the press).
+  A 10 mm BioTip beside the barrel has its centre at least the barrel's radius plus 10 mm off the axis,
+  and the flanges reach at most 1.8 mm further, so the index and middle fingers press at the flange's
+  edge (a real fingertip of that size would too);
 - the plunger stroke is a part fill (26-32 mm): the GX11's thumb can travel about 35 mm along the
   barrel axis while it opposes the index and middle fingers, so a full 30 mL stroke (81 mm) is out of
   its reach, as it is for the real hand;
@@ -63,16 +69,16 @@ class SyringeSpec:
 
 SYRINGES: dict[int, SyringeSpec] = {
     20: SyringeSpec(
-        20, 0.00955, 0.0014, 0.042, 0.031, 0.013, 0.002, 0.01095, 0.0015, 0.0035, 0.046, 0.026, 1.6, 20.0, 0.012, 0.006
+        20, 0.00955, 0.00095, 0.042, 0.01815, 0.0121, 0.0016, 0.01045, 0.0014, 0.0035, 0.046, 0.026, 1.6, 20.0, 0.012, 0.006
     ),
     30: SyringeSpec(
-        30, 0.01085, 0.0014, 0.044, 0.033, 0.014, 0.002, 0.01225, 0.0015, 0.0035, 0.047, 0.028, 1.8, 25.0, 0.015, 0.007
+        30, 0.01085, 0.00104, 0.044, 0.022, 0.01375, 0.0018, 0.013, 0.0018, 0.0035, 0.047, 0.028, 1.8, 25.0, 0.015, 0.007
     ),
     50: SyringeSpec(
-        50, 0.01335, 0.0014, 0.046, 0.036, 0.016, 0.002, 0.01475, 0.0015, 0.0040, 0.048, 0.030, 2.0, 30.0, 0.022, 0.009
+        50, 0.01335, 0.0014, 0.046, 0.0265, 0.0166, 0.0022, 0.0155, 0.0020, 0.0040, 0.048, 0.030, 2.0, 30.0, 0.022, 0.009
     ),
     60: SyringeSpec(
-        60, 0.01450, 0.0014, 0.048, 0.038, 0.017, 0.002, 0.01590, 0.0015, 0.0040, 0.049, 0.032, 2.2, 35.0, 0.026, 0.010
+        60, 0.01450, 0.0014, 0.048, 0.02765, 0.01775, 0.0022, 0.01665, 0.0020, 0.0040, 0.049, 0.032, 2.2, 35.0, 0.026, 0.010
     ),
 }
 SIZES_ML: tuple[int, ...] = SYRINGE_SIZES_ML
@@ -116,7 +122,7 @@ class SyringePoseRange:
     """
 
     # Across the finger flange (the hand's x axis): a syringe set down in the holder by a person lands a
-    # few mm off; +-4 mm, about a third of the 30 mL press's 12 mm radius.
+    # few mm off; +-4 mm, about a third of the 30 mL press's 13 mm radius.
     lateral_mm: float = 4.0
     # Along the third axis (towards the palm): +-3 mm, the play of a syringe in a clip.
     normal_mm: float = 3.0

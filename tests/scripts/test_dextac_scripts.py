@@ -309,7 +309,7 @@ def test_record_in_process_sensor_failure_keeps_saved_episode(tmp_path, monkeypa
             repo_id="local/fault",
             root=str(tmp_path / "rec"),
             single_task="x",
-            episode_time_s=1.0,
+            episode_time_s=2.5,  # room for the fault's 19 frames at well under 30 Hz on a loaded machine
             reset_time_s=0,
             num_episodes=3,
             push_to_hub=False,

@@ -69,16 +69,28 @@ class SyringeSpec:
 
 SYRINGES: dict[int, SyringeSpec] = {
     20: SyringeSpec(
-        20, 0.00955, 0.00095, 0.042, 0.01815, 0.0121, 0.0016, 0.01045, 0.0014, 0.0035, 0.046, 0.026, 1.6, 20.0, 0.012, 0.006
+        size_ml=20, barrel_inner_radius_m=0.00955, barrel_wall_m=0.00095, barrel_length_m=0.042,
+        flange_half_width_m=0.01815, flange_half_depth_m=0.0121, flange_thickness_m=0.0016, rest_radius_m=0.01045,
+        rest_thickness_m=0.0014, rod_radius_m=0.0035, rest_gap_m=0.046, stroke_m=0.026, breakaway_n=1.6,
+        flow_damping_ns_per_m=20.0, barrel_mass_kg=0.012, plunger_mass_kg=0.006,
     ),
     30: SyringeSpec(
-        30, 0.01085, 0.00104, 0.044, 0.022, 0.01375, 0.0018, 0.013, 0.0018, 0.0035, 0.047, 0.028, 1.8, 25.0, 0.015, 0.007
+        size_ml=30, barrel_inner_radius_m=0.01085, barrel_wall_m=0.00104, barrel_length_m=0.044,
+        flange_half_width_m=0.022, flange_half_depth_m=0.01375, flange_thickness_m=0.0018, rest_radius_m=0.013,
+        rest_thickness_m=0.0018, rod_radius_m=0.0035, rest_gap_m=0.047, stroke_m=0.028, breakaway_n=1.8,
+        flow_damping_ns_per_m=25.0, barrel_mass_kg=0.015, plunger_mass_kg=0.007,
     ),
     50: SyringeSpec(
-        50, 0.01335, 0.0014, 0.046, 0.0265, 0.0166, 0.0022, 0.0155, 0.0020, 0.0040, 0.048, 0.030, 2.0, 30.0, 0.022, 0.009
+        size_ml=50, barrel_inner_radius_m=0.01335, barrel_wall_m=0.0014, barrel_length_m=0.046,
+        flange_half_width_m=0.0265, flange_half_depth_m=0.0166, flange_thickness_m=0.0022, rest_radius_m=0.0155,
+        rest_thickness_m=0.0020, rod_radius_m=0.0040, rest_gap_m=0.048, stroke_m=0.030, breakaway_n=2.0,
+        flow_damping_ns_per_m=30.0, barrel_mass_kg=0.022, plunger_mass_kg=0.009,
     ),
     60: SyringeSpec(
-        60, 0.01450, 0.0014, 0.048, 0.02765, 0.01775, 0.0022, 0.01665, 0.0020, 0.0040, 0.049, 0.032, 2.2, 35.0, 0.026, 0.010
+        size_ml=60, barrel_inner_radius_m=0.01450, barrel_wall_m=0.0014, barrel_length_m=0.048,
+        flange_half_width_m=0.02765, flange_half_depth_m=0.01775, flange_thickness_m=0.0022, rest_radius_m=0.01665,
+        rest_thickness_m=0.0020, rod_radius_m=0.0040, rest_gap_m=0.049, stroke_m=0.032, breakaway_n=2.2,
+        flow_damping_ns_per_m=35.0, barrel_mass_kg=0.026, plunger_mass_kg=0.010,
     ),
 }
 SIZES_ML: tuple[int, ...] = SYRINGE_SIZES_ML

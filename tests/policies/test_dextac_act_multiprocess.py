@@ -40,12 +40,28 @@ def _train(dataset, out_dir, n_proc: int, batch_size: int, tmp_path) -> list[tup
         "--policy.cpu_bf16_autocast=false",
     ]
     cmd = (launcher if n_proc > 1 else [sys.executable]) + args
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+    proc = _run_once_more_if_it_hangs(cmd, env)
     log = proc.stdout + proc.stderr
     assert proc.returncode == 0, log[-6000:]
     found = re.findall(r"step:(\d+) .*?loss:([0-9.]+) grdn:([0-9.]+)", log)
     assert [int(s) for s, _, _ in found] == list(range(1, STEPS + 1)), log[-3000:]
     return [(float(loss), float(grad)) for _, loss, grad in found]
+
+
+def _run_once_more_if_it_hangs(cmd: list[str], env: dict) -> subprocess.CompletedProcess:
+    """The run, started a second time if the first hangs. Once in a full CI run on 2 loaded cores, the
+    two-rank run kept one rank waiting on a futex with the other gone, until the 900 s timeout; alone it
+    takes about 30 s. A hang twice in a row fails with both runs' output."""
+    logs = []
+    for _ in range(2):
+        try:
+            return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+        except subprocess.TimeoutExpired as err:
+            streams = (err.stdout, err.stderr)
+            parts = [p.decode(errors="replace") if isinstance(p, bytes) else (p or "") for p in streams]
+            logs.append("".join(parts))
+    pytest.fail("lerobot-train hung twice (300 s each); the ends of their logs:\n" + "\n---\n".join(
+        log[-3000:] for log in logs))
 
 
 def _weights(out_dir) -> dict:

@@ -162,3 +162,30 @@ def test_tactile_is_one_frame_per_step_and_images_stay_out_of_it():
     sim.step(q_target=sim.joint_positions())
     assert sim.tactile()["thumb"] is not first["thumb"]  # a new step, a new frame
     sim.close()
+
+
+@pytest.mark.parametrize("size_ml", [20, 60])
+def test_taught_fingers_press_the_flange_within_its_width(size_ml):
+    """Index and middle push the flange itself during the taught push (MuJoCo's contacts), beside the
+    barrel and at most the flange's half-width off its axis (on the sourced flanges, at the edge)."""
+    sim = DextacSim(_cfg(syringe_ml=size_ml, seed=3, mode="teaching"))
+    teacher = ScriptedTeacher(sim)
+    flange = sim.model.geom("flange").id
+    syringe = sim.model.body("syringe").id
+    off_axis_m = {"index": [], "middle": []}
+    while sim.n_steps < 450 and not sim.monitor.done:
+        sim.step(applied=teacher.apply)
+        if teacher.phase() != "push":
+            continue
+        rot = sim.data.xmat[syringe].reshape(3, 3)
+        for f in off_axis_m:
+            for c in sim.contacts()[f]:
+                if c.geom == flange:
+                    off_axis_m[f].append(abs((c.point_m - sim.data.xpos[syringe]) @ rot[:, 0]))
+    assert sim.monitor.result().outcome == SUCCESS
+    half_width = sim.spec.flange_half_width_m
+    for f, offsets in off_axis_m.items():
+        assert len(offsets) > 10, f"{f} never pressed the flange during the push"
+        assert max(offsets) <= half_width + 1e-4, (f, max(offsets), half_width)
+        assert min(offsets) > sim.spec.barrel_outer_radius_m, (f, min(offsets))  # beside the barrel
+    sim.close()

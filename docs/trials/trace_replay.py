@@ -1,6 +1,9 @@
 """A replay of one check demonstration through the tactile controller, every 0.2 s: plunger and rail (mm), rod
 tilt (deg, where the rod rocks), the thumb's force along and across the axis from MuJoCo's contacts, the
-BioTip's reading and the taught F_d (N), the index and middle forces along the axis (N), the thumb's offset."""
+BioTip's reading and the taught F_d (N), the index and middle forces along the axis (N), the thumb's offset.
+
+    python docs/trials/trace_replay.py SIZE_ML SEED MODE [THUMB_REST_FRICTION]
+"""
 
 import sys
 
@@ -12,8 +15,9 @@ from lerobot_dextac.scripts.check import DEMO_SEED_OFFSET, replay_config
 from lerobot_dextac.sim.world import DextacSim, SimConfig
 
 size_ml, seed, mode = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+overrides = {"thumb_rest_friction": float(sys.argv[4])} if len(sys.argv) > 4 else {}  # the replay's, not the demo's
 demo = run_teacher_episode(SimConfig(syringe_ml=size_ml, seed=seed + DEMO_SEED_OFFSET, render_images=False))
-cfg = SimConfig(**{**replay_config(size_ml, seed, {}, None).__dict__, "mode": "deployment"})
+cfg = SimConfig(**{**replay_config(size_ml, seed, overrides, None).__dict__, "mode": "deployment"})
 sim = DextacSim(cfg)
 controller = TactileController(TactileControllerConfig(mode=mode), servo=cfg.servo)
 m, d = sim.model, sim.data

@@ -27,7 +27,8 @@ FIGURES = ("fig7_success.png", "fig6_thumb_errors.png", "fig5_tactile_command.pn
 TRAINING_FIGURE = "training_loss.png"
 LOSS_TERMS = ("loss", "l1_delta_q", "l1_force", "l1_cop", "kld_loss")
 _PLAIN_STEP = re.compile(r"step:(\d+)(?![\d.KMB])")
-_BAR_STEP = re.compile(r"(\d+)/\d+ \[[^\]]*\]$")  # tqdm's counter printed right before the log line
+_BAR_STEP = re.compile(r"(\d+)/(\d+) \[[^\]]*\]$")  # tqdm's counter printed right before the log line
+_CFG_STEPS = re.compile(r"cfg\.steps=(\d+)")  # each lerobot-train start logs its total steps
 
 
 def _matplotlib():
@@ -44,22 +45,28 @@ def learning_curves(out: Path, stages: list[str] | None = None) -> dict[str, dic
     the train stages named in ``stages``, when given).
 
     lerobot-train prints the step rounded from 1000 on ("step:1K"); the exact step is then read from the
-    progress bar's counter that precedes the log line."""
+    progress bar's counter that precedes the log line. A run resumed from a checkpoint appends to the same log,
+    and its bar counts from 0 to the steps left (cfg.steps minus the checkpoint's step), so its counter is
+    shifted by the steps already done."""
     curves: dict[str, dict[str, list[tuple[int, float]]]] = {}
     for log in sorted(Path(out).glob("train_*/log.txt")):
         if stages is not None and log.parent.name not in stages:
             continue
         terms: dict[str, dict[int, float]] = {}
+        total_steps = None  # the latest start's cfg.steps
         for raw in log.read_text(errors="replace").split("\n"):
             for chunk in raw.split("\r"):
                 at = chunk.find("INFO")
                 line = chunk[at:] if at >= 0 else chunk
+                if cfg := _CFG_STEPS.search(line):
+                    total_steps = int(cfg.group(1))
                 if " loss:" not in line:
                     continue
                 plain = _PLAIN_STEP.search(line)
                 bar = _BAR_STEP.search(chunk[:at].rstrip()) if at > 0 else None
                 if bar:
-                    step = int(bar.group(1))
+                    done_before = total_steps - int(bar.group(2)) if total_steps else 0
+                    step = int(bar.group(1)) + max(done_before, 0)
                 elif plain:
                     step = int(plain.group(1))
                 else:

@@ -26,6 +26,23 @@ def test_learning_curves_are_read_from_lerobot_train_logs(tmp_path):
     assert training_figure({}, tmp_path) is None
 
 
+def test_a_resumed_training_continues_its_curve_from_the_checkpoint(tmp_path):
+    """The resumed run's bar counts 1..500 of the 500 steps left; its points are steps 1501..2000, and the
+    first run's step-50 point stays."""
+    log = ("INFO ot_train.py:441 cfg.steps=2000 (2K)\n"
+           "Training:   2%| | 50/2000 [00:56<42:50]INFO ot_train.py:641 step:50 smpl:400 loss:8.000\n"
+           "Training:  75%| | 1500/2000 [67:11<26:32]INFO ot_train.py:641 step:2K smpl:12K loss:0.363\n"
+           "INFO ot_train.py:687 Checkpoint policy after step 1500\n"
+           "INFO ot_train.py:441 cfg.steps=2000 (2K)\n"
+           "INFO ot_train.py:489 Resuming data order at epoch 1, sample 3792\n"
+           "Training:  10%| | 50/500 [02:30<22:30]INFO ot_train.py:641 step:2K smpl:12K loss:0.347\n"
+           "Training: 100%| | 500/500 [22:00<00:00]INFO ot_train.py:641 step:2K smpl:16K loss:0.304\n")
+    (tmp_path / "train_seed1001").mkdir()
+    (tmp_path / "train_seed1001" / "log.txt").write_text(log)
+    assert learning_curves(tmp_path)["seed1001"]["loss"] == [(50, 8.0), (1500, 0.363), (1550, 0.347),
+                                                            (2000, 0.304)]
+
+
 def test_reasons_table_groups_outcomes_without_their_numbers():
     from lerobot_dextac.experiments.report import reason_kind, reasons_table
 

@@ -60,6 +60,16 @@ def _git_commit() -> str:
         return "unknown"
 
 
+def _earlier_parts_wall_s(d: Path) -> float:
+    """Wall time, s, of the earlier parts of a stage that is continued: each part ran from its
+    ``started.json`` write to the last write in the folder (a stopped part records nothing else)."""
+    started = d / STARTED_FILE
+    before = float(json.loads(started.read_text()).get("earlier_wall_s", 0.0))
+    t0 = started.stat().st_mtime
+    last = max((f.stat().st_mtime for f in d.rglob("*") if f.is_file()), default=t0)
+    return round(before + max(0.0, last - t0), 1)
+
+
 @dataclass
 class Stage:
     """One unit of work: ``run(stage_dir)`` makes the outputs, ``check(stage_dir)`` returns what is wrong
@@ -189,10 +199,12 @@ class Runner:
                 f"{head} running (this stage ~{self._scale(stage) * stage.cost_s / 60:.1f} min, "
                 f"ETA {self._eta_s(left) / 60:.1f} min for all that is left)"
             )
-            if d.exists() and not self._continues(stage, d):
+            continuing = d.exists() and self._continues(stage, d)
+            earlier_s = _earlier_parts_wall_s(d) if continuing else 0.0
+            if d.exists() and not continuing:
                 shutil.rmtree(d)  # never finished or bad outputs: start clean
             d.mkdir(parents=True, exist_ok=True)
-            (d / STARTED_FILE).write_text(json.dumps({"config_hash": stage.hash}))
+            (d / STARTED_FILE).write_text(json.dumps({"config_hash": stage.hash, "earlier_wall_s": earlier_s}))
             t0 = time.perf_counter()
             started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
             stage.commands.clear()
@@ -216,7 +228,8 @@ class Runner:
                 "seeds": stage.seeds,
                 "versions": versions(),
                 "started": started,
-                "wall_s": round(wall, 1),
+                "wall_s": round(earlier_s + wall, 1),  # every part of a stage continued across runs
+                "wall_s_earlier_parts": earlier_s,
                 "launch": self.launcher.launch,
                 "argv": sys.argv,
             }
@@ -225,8 +238,9 @@ class Runner:
             tmp.replace(d / STAGE_FILE)  # atomic: a killed run leaves no "done" record
             records[stage.name] = rec
             kind = self._took.setdefault(stage.name.split("_")[0], [0.0, 0.0])
-            kind[0] += wall
+            kind[0] += earlier_s + wall
             kind[1] += stage.cost_s
             left.remove(stage)
-            self.log(f"{head} done in {wall:.0f} s")
+            self.log(f"{head} done in {wall:.0f} s" + (f" ({earlier_s + wall:.0f} s with its earlier parts)"
+                                                         if continuing else ""))
         return records

@@ -1,10 +1,11 @@
-"""Resumable stages: reuse, redo, refuse; a killed stage never counts as done."""
+"""Resumable stages: reuse, redo, refuse; a killed stage never counts as done; a continued one counts every part."""
 
 import json
+import os
 
 import pytest
 
-from lerobot_dextac.experiments.stages import STAGE_FILE, Runner, Stage, StageError
+from lerobot_dextac.experiments.stages import STAGE_FILE, STARTED_FILE, Runner, Stage, StageError
 
 
 def _stages(calls, value="a", fail=False):
@@ -56,3 +57,31 @@ def test_a_killed_stage_is_not_done_and_reruns(tmp_path):
     assert not (tmp_path / "b" / STAGE_FILE).exists() and (tmp_path / "a" / STAGE_FILE).exists()
     Runner(tmp_path, _stages(calls), log=lambda m: None).run()
     assert calls == ["a", "b", "b"]  # a reused, b run again from a clean folder
+
+
+def test_a_continued_stage_records_the_wall_time_of_every_part(tmp_path):
+    tries = []
+
+    def run(d, st):
+        tries.append(d)
+        (d / "progress.txt").write_text(str(len(tries)))
+        if len(tries) < 3:
+            raise RuntimeError("stopped part way")
+        (d / "out.txt").write_text("done")
+
+    def stage():
+        return Stage("train", {"steps": 2}, run, lambda d: "" if (d / "out.txt").is_file() else "no out.txt",
+                     resumable=True)
+
+    d = tmp_path / "train"
+    for part_s in (60.0, 40.0):  # two parts stopped part way, each its started.json write to its last write
+        with pytest.raises(StageError, match="stopped part way"):
+            Runner(tmp_path, [stage()], log=lambda m: None).run()
+        t = (d / "progress.txt").stat().st_mtime
+        os.utime(d / STARTED_FILE, (t - part_s, t - part_s))
+    log = []
+    rec = Runner(tmp_path, [stage()], log=log.append).run()["train"]
+    assert (d / "progress.txt").read_text() == "3"  # the same folder each time, never wiped
+    assert rec["wall_s_earlier_parts"] == pytest.approx(100.0, abs=0.2)
+    assert 100.0 <= rec["wall_s"] < 100.0 + 30.0
+    assert any("with its earlier parts" in m for m in log)

@@ -60,14 +60,13 @@ def _git_commit() -> str:
         return "unknown"
 
 
-def _earlier_parts_wall_s(d: Path) -> float:
-    """Wall time, s, of the earlier parts of a stage that is continued: each part ran from its
-    ``started.json`` write to the last write in the folder (a stopped part records nothing else)."""
-    started = d / STARTED_FILE
-    before = float(json.loads(started.read_text()).get("earlier_wall_s", 0.0))
-    t0 = started.stat().st_mtime
+def _earlier_parts_wall_s(d: Path, started: dict) -> float:
+    """Wall time, s, of the earlier parts of a stage that is continued (``started``: its parsed
+    ``started.json``): each part ran from its ``started.json`` write to the last write in the folder
+    (a stopped part records nothing else)."""
+    t0 = (d / STARTED_FILE).stat().st_mtime
     last = max((f.stat().st_mtime for f in d.rglob("*") if f.is_file()), default=t0)
-    return round(before + max(0.0, last - t0), 1)
+    return round(float(started.get("earlier_wall_s", 0.0)) + max(0.0, last - t0), 1)
 
 
 @dataclass
@@ -170,18 +169,19 @@ class Runner:
             return "run"
         return "reuse"
 
-    def _continues(self, stage: Stage, d: Path) -> bool:
-        """A resumable stage's partial folder of the same configuration is kept for ``run`` to continue."""
-        if not stage.resumable or read_record(d) is not None:
-            return False  # a finished record with bad outputs is redone from scratch
+    def _continues(self, stage: Stage, d: Path) -> dict | None:
+        """The parsed ``started.json`` of a resumable stage's partial folder of the same configuration,
+        kept for ``run`` to continue; None when the folder is to be started clean."""
+        if not d.exists() or not stage.resumable or read_record(d) is not None:
+            return None  # a finished record with bad outputs is redone from scratch
         try:
             started = json.loads((d / STARTED_FILE).read_text())
         except (FileNotFoundError, json.JSONDecodeError):
-            return False
+            return None
         if started.get("config_hash") == stage.hash:
             self.log(f"[{stage.name}] continuing the run that stopped part way")
-            return True
-        return False
+            return started
+        return None
 
     def run(self) -> dict[str, dict]:
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -199,14 +199,19 @@ class Runner:
                 f"{head} running (this stage ~{self._scale(stage) * stage.cost_s / 60:.1f} min, "
                 f"ETA {self._eta_s(left) / 60:.1f} min for all that is left)"
             )
-            continuing = d.exists() and self._continues(stage, d)
-            earlier_s = _earlier_parts_wall_s(d) if continuing else 0.0
-            if d.exists() and not continuing:
-                shutil.rmtree(d)  # never finished or bad outputs: start clean
-            d.mkdir(parents=True, exist_ok=True)
-            (d / STARTED_FILE).write_text(json.dumps({"config_hash": stage.hash, "earlier_wall_s": earlier_s}))
-            t0 = time.perf_counter()
+            earlier = self._continues(stage, d)
             started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+            if earlier is not None:
+                earlier_s = _earlier_parts_wall_s(d, earlier)
+                first_started = earlier.get("first_started")  # absent in folders from before it was kept
+            else:
+                earlier_s, first_started = 0.0, started
+                if d.exists():
+                    shutil.rmtree(d)  # never finished or bad outputs: start clean
+            d.mkdir(parents=True, exist_ok=True)
+            (d / STARTED_FILE).write_text(json.dumps(
+                {"config_hash": stage.hash, "earlier_wall_s": earlier_s, "first_started": first_started}))
+            t0 = time.perf_counter()
             stage.commands.clear()
             stage.launcher = self.launcher
             try:
@@ -227,7 +232,8 @@ class Runner:
                 "commands": stage.commands,
                 "seeds": stage.seeds,
                 "versions": versions(),
-                "started": started,
+                "started": started,  # this (last) part's start
+                "first_started": first_started,  # the first part's start (None: not kept then)
                 "wall_s": round(earlier_s + wall, 1),  # every part of a stage continued across runs
                 "wall_s_earlier_parts": earlier_s,
                 "launch": self.launcher.launch,
@@ -242,5 +248,5 @@ class Runner:
             kind[1] += stage.cost_s
             left.remove(stage)
             self.log(f"{head} done in {wall:.0f} s" + (f" ({earlier_s + wall:.0f} s with its earlier parts)"
-                                                         if continuing else ""))
+                                                         if earlier is not None else ""))
         return records

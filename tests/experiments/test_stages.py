@@ -2,6 +2,7 @@
 
 import json
 import os
+import time
 
 import pytest
 
@@ -74,9 +75,12 @@ def test_a_continued_stage_records_the_wall_time_of_every_part(tmp_path):
                      resumable=True)
 
     d = tmp_path / "train"
+    first_started = None
     for part_s in (60.0, 40.0):  # two parts stopped part way, each its started.json write to its last write
         with pytest.raises(StageError, match="stopped part way"):
             Runner(tmp_path, [stage()], log=lambda m: None).run()
+        first_started = first_started or json.loads((d / STARTED_FILE).read_text())["first_started"]
+        time.sleep(1.1)  # the parts' starts, kept to the second, differ
         t = (d / "progress.txt").stat().st_mtime
         os.utime(d / STARTED_FILE, (t - part_s, t - part_s))
     log = []
@@ -84,4 +88,5 @@ def test_a_continued_stage_records_the_wall_time_of_every_part(tmp_path):
     assert (d / "progress.txt").read_text() == "3"  # the same folder each time, never wiped
     assert rec["wall_s_earlier_parts"] == pytest.approx(100.0, abs=0.2)
     assert 100.0 <= rec["wall_s"] < 100.0 + 30.0
+    assert rec["first_started"] == first_started != rec["started"]  # the first part's start, kept across parts
     assert any("with its earlier parts" in m for m in log)

@@ -68,7 +68,7 @@ def tactile_only_section(out, plan: Plan, evals, report_dir) -> list[str]:
     from collections import Counter
 
     from lerobot_dextac.experiments.report import _matplotlib, one_physics, stage_results
-    from lerobot_dextac.experiments.stats import rate_with_interval
+    from lerobot_dextac.experiments.stats import rate_with_interval, wilson_interval
 
     res = stage_results(out, evals, lambda key: plan.scale.trials(SIZE_ML))
     physics = one_physics(res, "tactile-only")
@@ -81,11 +81,11 @@ def tactile_only_section(out, plan: Plan, evals, report_dir) -> list[str]:
         "| Condition | Fail | Partial | Success | Success [Wilson 95 %] | Paper F / P / S |",
         "|---|---|---|---|---|---|",
     ]
-    rates = {}
+    counts = {}  # (experiment, "With/Without visual") -> (successes, trials)
     for (exp, label), recs in res.items():
         c = Counter(r["outcome"] for r in recs)
         visual = "With visual" if label == DEXTAC.label else "Without visual"
-        rates[(exp, visual)] = 100.0 * c["success"] / max(len(recs), 1)
+        counts[(exp, visual)] = (c["success"], len(recs))
         lines.append(f"| {visual} ({exp}) | {c['failure']} | {c['partial']} | {c['success']} | "
                      f"{rate_with_interval(c['success'], len(recs))} | "
                      f"{' / '.join(map(str, PAPER_TABLE_III[(exp, label)]))} |")
@@ -95,12 +95,22 @@ def tactile_only_section(out, plan: Plan, evals, report_dir) -> list[str]:
 
     fig, ax = plt.subplots(figsize=(5.5, 3.4))
     x = np.arange(2)
-    for k, visual in enumerate(("With visual", "Without visual")):
-        ax.bar(x + (k - 0.5) * 0.38, [rates.get((e, visual), 0.0) for e in ("A", "B")], 0.38, label=visual)
+    for k, (visual, label) in enumerate((("With visual", DEXTAC.label), ("Without visual", NO_RGB.label))):
+        at = x + (k - 0.5) * 0.38
+        ks = [counts.get((e, visual), (0, 0)) for e in ("A", "B")]
+        rate = [100.0 * a / max(n, 1) for a, n in ks]
+        band = [wilson_interval(a, n) for a, n in ks]
+        err = [[r - 100 * lo for r, (lo, _) in zip(rate, band, strict=True)],
+               [100 * hi - r for r, (_, hi) in zip(rate, band, strict=True)]]
+        ax.bar(at, rate, 0.38, yerr=err, capsize=3, label=visual)
+        paper = [100.0 * PAPER_TABLE_III[(e, label)][2] / sum(PAPER_TABLE_III[(e, label)]) for e in ("A", "B")]
+        ax.plot(at, paper, "D", color="crimson", markeredgecolor="white", linestyle="none", markersize=7,
+                label="paper (real hand)" if k == 0 else None)
     ax.set_xticks(x, ["Experiment A (open hand)", "Experiment B (grasped)"], fontsize=8)
-    ax.set_ylabel("success %")
-    ax.set_ylim(0, 105)
-    ax.legend(fontsize=8)
+    ax.set_ylabel("success % (Wilson 95 %)")
+    ax.set_ylim(0, 125)  # room above 100 % for the legend, clear of the bars
+    ax.set_yticks(range(0, 101, 20))
+    ax.legend(fontsize=8, loc="upper center", ncol=3)
     ax.set_title("(c) input and experimental condition", fontsize=9)
     fig.tight_layout()
     report_dir.mkdir(parents=True, exist_ok=True)

@@ -25,6 +25,7 @@ from lerobot_dextac.experiments.launch import Launcher
 
 STAGE_FILE = "stage.json"
 STARTED_FILE = "started.json"  # written when a stage starts: which configuration the partial folder holds
+COMMANDS_FILE = "commands.jsonl"  # each command as it starts, so a stage continued across runs records every part's
 
 
 class StageError(RuntimeError):
@@ -60,6 +61,13 @@ def _git_commit() -> str:
         return "unknown"
 
 
+def _read_commands(path: Path) -> list[list[str]]:
+    """The commands a stage folder's earlier parts started (``COMMANDS_FILE``); [] when there is none."""
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
 def _earlier_parts_wall_s(d: Path, started: dict) -> float:
     """Wall time, s, of the earlier parts of a stage that is continued (``started``: its parsed
     ``started.json``): each part ran from its ``started.json`` write to the last write in the folder
@@ -86,14 +94,23 @@ class Stage:
     resumable: bool = False
     # How the commands start (the Runner sets its own): see :mod:`.launch`.
     launcher: Launcher = field(default_factory=lambda: Launcher("subprocess"), repr=False)
+    # Where each command is also written as it starts (the Runner sets it to the stage folder's COMMANDS_FILE).
+    commands_file: Path | None = field(default=None, repr=False)
 
     @property
     def hash(self) -> str:
         return config_hash({"name": self.name, **self.config})
 
+    def record_command(self, cmd: list[str]) -> None:
+        """Keep ``cmd`` in ``commands``, and on disk before it starts: a part stopped by a signal writes no record."""
+        self.commands.append(cmd)
+        if self.commands_file is not None:
+            with open(self.commands_file, "a") as fh:
+                fh.write(json.dumps(cmd) + "\n")
+
     def sh(self, cmd: list[str], log: Path, cwd: Path | None = None) -> None:
         """Run one command, its output appended to ``log``; a non-zero exit fails the stage."""
-        self.commands.append(cmd)
+        self.record_command(cmd)
         with open(log, "a") as fh:
             fh.write(f"$ {' '.join(cmd)}\n")
             fh.flush()
@@ -106,7 +123,8 @@ class Stage:
     def sh_side_by_side(self, cmds: list[list[str]], logs: list[Path]) -> None:
         """Run the commands at once (one process each, output to its own log) and wait for all; any
         non-zero exit fails the stage, naming the command."""
-        self.commands.extend(cmds)
+        for cmd in cmds:
+            self.record_command(cmd)
         procs = []
         for cmd, log in zip(cmds, logs, strict=True):
             fh = open(log, "a")
@@ -212,7 +230,8 @@ class Runner:
             (d / STARTED_FILE).write_text(json.dumps(
                 {"config_hash": stage.hash, "earlier_wall_s": earlier_s, "first_started": first_started}))
             t0 = time.perf_counter()
-            stage.commands.clear()
+            stage.commands_file = d / COMMANDS_FILE
+            stage.commands[:] = _read_commands(stage.commands_file)  # the earlier parts' (none: a clean folder)
             stage.launcher = self.launcher
             try:
                 stage.run(d, stage)

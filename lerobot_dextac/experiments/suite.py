@@ -292,7 +292,7 @@ def dataset_stage(plan: Plan, name: str, groups: list[list[Stage]], per_group: i
         shutil.rmtree(d / "merged")  # the filtered copy is what trains; the sources stay in demos_*
         (d / "filter_summary.json").write_text(json.dumps(summary, indent=1, default=str))
         what = "" if keep is None else f", first {per_group} per size"
-        st.commands.append(["python", "-c", f"aggregate_datasets(...) + filter_dataset(..., 0.5 deg{what})"])
+        st.record_command(["python", "-c", f"aggregate_datasets(...) + filter_dataset(..., 0.5 deg{what})"])
 
     want = (per_group if per_group is not None else scale.demos_per_size) * len(groups)
 
@@ -406,7 +406,7 @@ def eval_stage(plan: Plan, name: str, policy: PolicyRun, train: Stage, size: int
             [d / f"log_seed{s}.txt" for s, _ in ranges],
         )
         merge_eval_outputs(dirs, d / "eval")
-        st.commands.append(["lerobot-dextac-merge-eval", f"--parts=[{','.join(map(str, dirs))}]",
+        st.record_command(["lerobot-dextac-merge-eval", f"--parts=[{','.join(map(str, dirs))}]",
                             f"--output_dir={d / 'eval'}"])
 
     def check_eval(d: Path):

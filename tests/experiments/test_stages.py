@@ -16,6 +16,7 @@ def _stages(calls, value="a", fail=False):
 
     def run_b(d, st):
         calls.append("b")
+        st.record_command(["b", f"--fail={fail}"])
         if fail:
             raise RuntimeError("killed halfway")
         (d / "out.txt").write_text("b")
@@ -56,8 +57,9 @@ def test_a_killed_stage_is_not_done_and_reruns(tmp_path):
     with pytest.raises(StageError, match="stage b failed: RuntimeError: killed halfway"):
         Runner(tmp_path, _stages(calls, fail=True), log=lambda m: None).run()
     assert not (tmp_path / "b" / STAGE_FILE).exists() and (tmp_path / "a" / STAGE_FILE).exists()
-    Runner(tmp_path, _stages(calls), log=lambda m: None).run()
+    rec = Runner(tmp_path, _stages(calls), log=lambda m: None).run()["b"]
     assert calls == ["a", "b", "b"]  # a reused, b run again from a clean folder
+    assert rec["commands"] == [["b", "--fail=False"]]  # the wiped attempt's command is not the record's
 
 
 def test_a_continued_stage_records_the_wall_time_of_every_part(tmp_path):
@@ -65,6 +67,7 @@ def test_a_continued_stage_records_the_wall_time_of_every_part(tmp_path):
 
     def run(d, st):
         tries.append(d)
+        st.record_command(["train", f"--part={len(tries)}"])
         (d / "progress.txt").write_text(str(len(tries)))
         if len(tries) < 3:
             raise RuntimeError("stopped part way")
@@ -89,4 +92,5 @@ def test_a_continued_stage_records_the_wall_time_of_every_part(tmp_path):
     assert rec["wall_s_earlier_parts"] == pytest.approx(100.0, abs=0.2)
     assert 100.0 <= rec["wall_s"] < 100.0 + 30.0
     assert rec["first_started"] == first_started != rec["started"]  # the first part's start, kept across parts
+    assert rec["commands"] == [["train", f"--part={k}"] for k in (1, 2, 3)]  # every part's command, in order
     assert any("with its earlier parts" in m for m in log)

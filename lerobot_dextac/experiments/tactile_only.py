@@ -65,9 +65,7 @@ def tactile_only_stages(plan: Plan, ablation: Ablation) -> tuple[list[Stage], di
 
 def tactile_only_section(out, plan: Plan, evals, report_dir) -> list[str]:
     """Table III beside the paper's, and Fig. 7c."""
-    from collections import Counter
-
-    from lerobot_dextac.experiments.report import _matplotlib, one_physics, stage_results
+    from lerobot_dextac.experiments.report import _fps, _matplotlib, _rate, one_physics, stage_results
     from lerobot_dextac.experiments.stats import rate_with_interval, wilson_interval
 
     res = stage_results(out, evals, lambda key: plan.scale.trials(SIZE_ML))
@@ -81,13 +79,11 @@ def tactile_only_section(out, plan: Plan, evals, report_dir) -> list[str]:
         "| Condition | Fail | Partial | Success | Success [Wilson 95 %] | Paper F / P / S |",
         "|---|---|---|---|---|---|",
     ]
-    counts = {}  # (experiment, "With/Without visual") -> (successes, trials)
-    for (exp, label), recs in res.items():
-        c = Counter(r["outcome"] for r in recs)
-        visual = "With visual" if label == DEXTAC.label else "Without visual"
-        counts[(exp, visual)] = (c["success"], len(recs))
-        lines.append(f"| {visual} ({exp}) | {c['failure']} | {c['partial']} | {c['success']} | "
-                     f"{rate_with_interval(c['success'], len(recs))} | "
+    visuals = (("With visual", DEXTAC.label), ("Without visual", NO_RGB.label))
+    cells = {key: _fps(recs) for key, recs in res.items()}  # (experiment, policy label) -> F, P, S
+    for (exp, label), (f, p, k) in cells.items():
+        visual = next(v for v, lb in visuals if lb == label)
+        lines.append(f"| {visual} ({exp}) | {f} | {p} | {k} | {rate_with_interval(k, f + p + k)} | "
                      f"{' / '.join(map(str, PAPER_TABLE_III[(exp, label)]))} |")
     _matplotlib()
     import matplotlib.pyplot as plt
@@ -95,15 +91,15 @@ def tactile_only_section(out, plan: Plan, evals, report_dir) -> list[str]:
 
     fig, ax = plt.subplots(figsize=(5.5, 3.4))
     x = np.arange(2)
-    for k, (visual, label) in enumerate((("With visual", DEXTAC.label), ("Without visual", NO_RGB.label))):
+    for k, (visual, label) in enumerate(visuals):
         at = x + (k - 0.5) * 0.38
-        ks = [counts.get((e, visual), (0, 0)) for e in ("A", "B")]
-        rate = [100.0 * a / max(n, 1) for a, n in ks]
-        band = [wilson_interval(a, n) for a, n in ks]
+        ours = [cells.get((e, label), (0, 0, 0)) for e in ("A", "B")]
+        rate = [_rate([c]) for c in ours]
+        band = [wilson_interval(c[2], sum(c)) for c in ours]
         err = [[r - 100 * lo for r, (lo, _) in zip(rate, band, strict=True)],
                [100 * hi - r for r, (_, hi) in zip(rate, band, strict=True)]]
         ax.bar(at, rate, 0.38, yerr=err, capsize=3, label=visual)
-        paper = [100.0 * PAPER_TABLE_III[(e, label)][2] / sum(PAPER_TABLE_III[(e, label)]) for e in ("A", "B")]
+        paper = [_rate([PAPER_TABLE_III[(e, label)]]) for e in ("A", "B")]
         ax.plot(at, paper, "D", color="crimson", markeredgecolor="white", linestyle="none", markersize=7,
                 label="paper (real hand)" if k == 0 else None)
     ax.set_xticks(x, ["Experiment A (open hand)", "Experiment B (grasped)"], fontsize=8)

@@ -66,8 +66,8 @@ def data_efficiency_stages(plan: Plan, ablation: Ablation) -> tuple[list[Stage],
 
 def data_efficiency_section(out, plan: Plan, evals, report_dir) -> list[str]:
     """The table (success per subset and size, Wilson 95 %) and Fig. 8 (one curve per size with its band)."""
-    from lerobot_dextac.experiments.report import _matplotlib, one_physics, stage_results
-    from lerobot_dextac.experiments.stats import rate_with_interval, wilson_interval
+    from lerobot_dextac.experiments.report import _fps, _matplotlib, _rate, _rate_ci, one_physics, stage_results
+    from lerobot_dextac.experiments.stats import wilson_interval
     from lerobot_dextac.experiments.suite import ZERO_SHOT_SIZE_ML
 
     subsets = SUBSETS[plan.scale_name]
@@ -84,24 +84,22 @@ def data_efficiency_section(out, plan: Plan, evals, report_dir) -> list[str]:
         "| demos per size | " + " | ".join(f"{s} mL" for s in sizes) + " | all sizes |",
         "|---|" + "---|" * (len(sizes) + 1),
     ]
+    cells = {key: _fps(recs) for key, recs in res.items()}  # (demos per size, size) -> F, P, S
+
+    def cell(fps: list[tuple[int, int, int]]) -> str:  # "successes/trials: rate [interval]"
+        return f"{sum(c[2] for c in fps)}/{sum(map(sum, fps))}: {_rate_ci(fps)}"
+
     for n in subsets:
-        cells = []
-        for s in sizes:
-            recs = res[(n, s)]
-            k = sum(r["outcome"] == "success" for r in recs)
-            cells.append(f"{k}/{len(recs)}: {rate_with_interval(k, len(recs))}")
-        k_all = sum(r["outcome"] == "success" for s in sizes for r in res[(n, s)])
-        n_all = sum(len(res[(n, s)]) for s in sizes)
-        lines.append(f"| {n} | " + " | ".join(cells) + f" | {k_all}/{n_all}: {rate_with_interval(k_all, n_all)} |")
+        row = [cells[(n, s)] for s in sizes]
+        lines.append(f"| {n} | " + " | ".join(cell([c]) for c in row) + f" | {cell(row)} |")
     _matplotlib()
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     for s in sizes:
-        k = [sum(r["outcome"] == "success" for r in res[(n, s)]) for n in subsets]
-        t = [len(res[(n, s)]) for n in subsets]
-        band = [wilson_interval(a, b) for a, b in zip(k, t, strict=True)]
-        ax.plot(subsets, [100.0 * a / max(b, 1) for a, b in zip(k, t, strict=True)], marker="o",
+        curve = [cells[(n, s)] for n in subsets]
+        band = [wilson_interval(c[2], sum(c)) for c in curve]
+        ax.plot(subsets, [_rate([c]) for c in curve], marker="o",
                 label=f"{s} mL" + (" (unseen)" if s == ZERO_SHOT_SIZE_ML else ""))
         ax.fill_between(subsets, [100 * lo for lo, _ in band], [100 * hi for _, hi in band], alpha=0.15)
     ax.set_xlabel("demonstrations per training size")

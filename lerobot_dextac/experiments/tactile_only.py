@@ -65,8 +65,8 @@ def tactile_only_stages(plan: Plan, ablation: Ablation) -> tuple[list[Stage], di
 
 def tactile_only_section(out, plan: Plan, evals, report_dir) -> list[str]:
     """Table III beside the paper's, and Fig. 7c."""
-    from lerobot_dextac.experiments.report import _fps, _matplotlib, _rate, one_physics, stage_results
-    from lerobot_dextac.experiments.stats import rate_with_interval, wilson_interval
+    from lerobot_dextac.experiments.report import _fps, _matplotlib, _rate, _rate_ci, one_physics, stage_results
+    from lerobot_dextac.experiments.stats import wilson_interval
 
     res = stage_results(out, evals, lambda key: plan.scale.trials(SIZE_ML))
     physics = one_physics(res, "tactile-only")
@@ -83,7 +83,7 @@ def tactile_only_section(out, plan: Plan, evals, report_dir) -> list[str]:
     cells = {key: _fps(recs) for key, recs in res.items()}  # (experiment, policy label) -> F, P, S
     for (exp, label), (f, p, k) in cells.items():
         visual = next(v for v, lb in visuals if lb == label)
-        lines.append(f"| {visual} ({exp}) | {f} | {p} | {k} | {rate_with_interval(k, f + p + k)} | "
+        lines.append(f"| {visual} ({exp}) | {f} | {p} | {k} | {_rate_ci([(f, p, k)])} | "
                      f"{' / '.join(map(str, PAPER_TABLE_III[(exp, label)]))} |")
     _matplotlib()
     import matplotlib.pyplot as plt

@@ -7,7 +7,6 @@ thumb's per-step force and CoP errors and the controller's commands) and the sta
 from __future__ import annotations
 
 import json
-import os
 import platform
 import re
 from collections import Counter
@@ -347,6 +346,7 @@ def write_report(suite_plan, stage_records: dict[str, dict], report_dir: Path) -
         *_tables_sections(sp, done, report_dir),
         *_suite_sections(sp, report_dir, done),
         *_learning_section(sp, report_dir),
+        *_suite_costs_section(sp, stage_records),
         *_provenance_sections(stage_records, sp.plan.out),
     ]
     report_dir.mkdir(parents=True, exist_ok=True)
@@ -417,6 +417,30 @@ def _learning_section(sp, report_dir: Path) -> list[str]:
     ]
 
 
+def _suite_costs_section(sp, stage_records: dict[str, dict]) -> list[str]:
+    """What each suite took that this run holds every stage of: the summed wall time of its stages' records, what
+    running that suite alone from an empty folder costs (a stage two suites share counts in both), and the CPUs
+    the records name (docs/experiments.md collects these per scale)."""
+    from lerobot_dextac.experiments.plan import SUITES, plan_suite
+
+    have = {st.name for st in sp.stages}
+    rows = []
+    for suite in SUITES:
+        names = [st.name for st in plan_suite(suite, sp.plan.scale_name, sp.plan.out).stages]
+        if not set(names) <= have:
+            continue
+        recs = [stage_records[n] for n in names if n in stage_records]
+        wall_s = sum(float(r.get("wall_s", 0.0)) for r in recs)
+        cpus = sorted({_record_cpu(r) or "not recorded" for r in recs})
+        trainings = sum(n.startswith("train_") for n in names)
+        rows.append(f"| `{suite}` | {len(recs)} of {len(names)} ({trainings} trainings) | {_duration(wall_s)} | "
+                    f"{'; '.join(cpus) or '-'} |")
+    return ["## What each suite took", "",
+            f"Scale `{sp.plan.scale_name}`: the summed wall time of each suite's finished stages, as recorded (a "
+            "stage continued across runs counts all its parts).", "",
+            "| suite | stages finished | wall time | CPU |", "|---|---|---|---|", *rows, ""]
+
+
 def _provenance_sections(stage_records: dict[str, dict], out: Path) -> list[str]:
     """Seeds, every stage's commands and wall time, the hardware and versions, and a person's notes if any."""
     seeds = {name: rec.get("seeds") for name, rec in stage_records.items() if rec.get("seeds")}
@@ -429,8 +453,8 @@ def _provenance_sections(stage_records: dict[str, dict], out: Path) -> list[str]
         "",
         "## Stages, commands and wall time",
         "",
-        f"Hardware: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
-        f"{platform.platform()}; policies on CPU.",
+        f"Hardware (as the stage records name it): {'; '.join(_cpus(stage_records))}; {platform.platform()}; "
+        "policies on CPU.",
         "",
         "| stage | wall (s) | command |",
         "|---|---|---|",
@@ -446,6 +470,27 @@ def _provenance_sections(stage_records: dict[str, dict], out: Path) -> list[str]
     if notes.is_file():  # a person's analysis of this run, kept with the generated tables
         lines += [notes.read_text().strip(), ""]
     return lines
+
+
+def _duration(wall_s: float) -> str:
+    """Seconds under two minutes, minutes under two hours, then hours (with the minutes)."""
+    if wall_s < 120:
+        return f"{wall_s:.0f} s"
+    return f"{wall_s / 60:.0f} min" if wall_s < 7200 else f"{wall_s / 3600:.2f} h ({wall_s / 60:.0f} min)"
+
+
+def _record_cpu(rec: dict) -> str | None:
+    """The CPU a stage record names (``versions.cpu``), None in records written before it was recorded."""
+    return rec.get("versions", {}).get("cpu")
+
+
+def _cpus(stage_records: dict[str, dict]) -> list[str]:
+    """The CPUs the stages ran on (records before the CPU was recorded: this machine's, marked so)."""
+    from lerobot_dextac.experiments.stages import cpu_description
+
+    named = {_record_cpu(r) for r in stage_records.values()}
+    return sorted(c for c in named if c) + ([f"{cpu_description()} (this machine; not recorded)"]
+                                            if None in named or not named else [])
 
 
 def _write_trials(sp, done: set[str], path: Path) -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import platform
 import shutil
 import subprocess
@@ -38,13 +39,32 @@ def config_hash(config: dict) -> str:
 
 
 def versions() -> dict[str, str]:
-    out = {"python": platform.python_version(), "platform": platform.platform(), "git_commit": _git_commit()}
+    out = {"python": platform.python_version(), "platform": platform.platform(), "cpu": cpu_description(),
+           "git_commit": _git_commit()}
     for dist in ("lerobot_robot_dextac", "lerobot", "torch", "mujoco", "pin", "numpy"):
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             out[dist] = "not installed"
     return out
+
+
+def cpu_description(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """The CPU a stage ran on, as its wall time needs it: model, cores, and the widest bf16/vector units (a
+    training on an AVX2-only CPU takes about twice as long as on one with AMX or AVX-512 bf16, docs/policy.md)."""
+    model, flags = platform.processor() or platform.machine(), set()
+    try:
+        for line in cpuinfo.read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and value.strip():
+                model = value.strip()
+            elif key.strip() == "flags":
+                flags = set(value.split())
+    except OSError:  # not Linux: the model alone
+        pass
+    units = next((name for flag, name in (("amx_bf16", "AMX bf16"), ("avx512_bf16", "AVX-512 bf16"),
+                                          ("avx512f", "AVX-512"), ("avx2", "AVX2")) if flag in flags), None)
+    return f"{model}, {os.cpu_count()} cores" + (f", {units}" if units else "")
 
 
 def _git_commit() -> str:
@@ -159,12 +179,21 @@ class Runner:
         self.stages = stages
         self.log = log
         self.launcher = Launcher(launch)  # how every stage's commands start (not in any hash: same outputs)
-        # actual / estimated wall time of the finished stages, per kind of stage (demos, train, eval, ...):
-        # a demonstration's estimate says nothing about a training's.
+        # actual / estimated wall time of the finished stages, this run's and reused ones', per kind of stage
+        # (demos, train, eval, ...): a demonstration's estimate says nothing about a training's.
         self._took: dict[str, list[float]] = {}
 
+    @staticmethod
+    def _kind(stage: Stage) -> str:  # demos, dataset, train, eval, robust: the name's first word
+        return stage.name.split("_")[0]
+
+    def _count_took(self, stage: Stage, wall_s: float) -> None:
+        kind = self._took.setdefault(self._kind(stage), [0.0, 0.0])
+        kind[0] += wall_s
+        kind[1] += stage.cost_s
+
     def _scale(self, stage: Stage) -> float:
-        took = self._took.get(stage.name.split("_")[0])
+        took = self._took.get(self._kind(stage))
         return 1.0 if not took else took[0] / max(took[1], 1e-9)
 
     def _eta_s(self, stages: list[Stage]) -> float:
@@ -211,7 +240,9 @@ class Runner:
             head = f"[{k}/{len(plan)} {stage.name}]"
             if state == "reuse":
                 self.log(f"{head} reused (configuration {stage.hash} matches)")
-                records[stage.name] = read_record(d)
+                records[stage.name] = rec = read_record(d)
+                if isinstance(rec.get("wall_s"), (int, float)):  # an earlier run's time scales this one's ETA
+                    self._count_took(stage, float(rec["wall_s"]))
                 continue
             self.log(
                 f"{head} running (this stage ~{self._scale(stage) * stage.cost_s / 60:.1f} min, "
@@ -262,9 +293,7 @@ class Runner:
             tmp.write_text(json.dumps(rec, indent=1, default=str))
             tmp.replace(d / STAGE_FILE)  # atomic: a killed run leaves no "done" record
             records[stage.name] = rec
-            kind = self._took.setdefault(stage.name.split("_")[0], [0.0, 0.0])
-            kind[0] += earlier_s + wall
-            kind[1] += stage.cost_s
+            self._count_took(stage, earlier_s + wall)
             left.remove(stage)
             self.log(f"{head} done in {wall:.0f} s" + (f" ({earlier_s + wall:.0f} s with its earlier parts)"
                                                          if earlier is not None else ""))

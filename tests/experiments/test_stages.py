@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from lerobot_dextac.experiments.stages import STAGE_FILE, STARTED_FILE, Runner, Stage, StageError
+from lerobot_dextac.experiments.stages import STAGE_FILE, STARTED_FILE, Runner, Stage, StageError, cpu_description
 
 
 def _stages(calls, value="a", fail=False):
@@ -94,3 +94,30 @@ def test_a_continued_stage_records_the_wall_time_of_every_part(tmp_path):
     assert rec["first_started"] == first_started != rec["started"]  # the first part's start, kept across parts
     assert rec["commands"] == [["train", f"--part={k}"] for k in (1, 2, 3)]  # every part's command, in order
     assert any("with its earlier parts" in m for m in log)
+
+
+def test_the_eta_is_scaled_by_what_reused_stages_of_the_same_kind_took(tmp_path):
+    def stage(name):
+        return Stage(name, {"n": name}, lambda d, st: (d / "out.txt").write_text("x"),
+                     lambda d: "" if (d / "out.txt").is_file() else "no out.txt", cost_s=1.0)
+
+    Runner(tmp_path, [stage("eval_a")], log=lambda m: None).run()
+    rec_file = tmp_path / "eval_a" / STAGE_FILE
+    rec = json.loads(rec_file.read_text())
+    rec_file.write_text(json.dumps({**rec, "wall_s": 120.0}))  # an earlier run took 120x its estimate
+    log = []
+    Runner(tmp_path, [stage("eval_a"), stage("eval_b"), stage("train_c")], log=log.append).run()
+    eval_b = next(m for m in log if "eval_b] running" in m)
+    train_c = next(m for m in log if "train_c] running" in m)
+    assert "this stage ~2.0 min, ETA 2.0 min" in eval_b  # 120 s per estimated second of its kind
+    assert "this stage ~0.0 min" in train_c  # another kind: its own estimate, unscaled
+
+
+def test_the_cpu_is_named_with_its_widest_units(tmp_path):
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse2 avx avx2 fma\n\n"
+                    "processor\t: 1\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse2 avx avx2 fma\n")
+    assert cpu_description(info) == f"AMD EPYC, {os.cpu_count()} cores, AVX2"
+    info.write_text("model name\t: Intel Xeon\nflags\t\t: avx2 avx512f avx512_bf16 amx_bf16 amx_tile\n")
+    assert cpu_description(info).endswith(", AMX bf16")
+    assert cpu_description(tmp_path / "missing").endswith(" cores")  # no cpuinfo (not Linux): model and cores

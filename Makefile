@@ -37,7 +37,7 @@ check: install
 	$(VENV)/bin/lerobot-dextac-check --first_seed=1000 --seeds=20
 
 # Every suite: the paper's Tables I-III and Figs. 5-8 from learned policies, and the robustness curves
-# (resumable: rerun to continue; about 11 h at paper scale on 2 CPU cores, docs/experiments.md). SCALE=smoke|small|paper
+# (resumable: rerun to continue; about 20 h at paper scale on a 2-core AVX2 CPU, docs/experiments.md). SCALE=smoke|small|paper
 SCALE ?= paper
 experiments: install
 	$(VENV)/bin/lerobot-dextac-experiments --suite=all --scale=$(SCALE) --out=outputs/exp_$(SCALE)
